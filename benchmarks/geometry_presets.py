@@ -35,7 +35,7 @@ MD = ROOT / "docs" / "benchmarks" / "geometry.md"
 
 
 def cell_stats(geom):
-    x = geom.mesh.geometry.x[geom.mesh.geometry.dofmaps[0]]
+    x = geom.mesh.geometry.x[geom.mesh.geometry.dofmaps[0][:, :4]]
     edges = np.stack([np.linalg.norm(x[:, a] - x[:, b], axis=1) for a in range(4) for b in range(a)], axis=1)
     vol = np.abs(np.einsum("ij,ij->i", x[:, 1] - x[:, 0], np.cross(x[:, 2] - x[:, 0], x[:, 3] - x[:, 0]))) / 6
     q = 6 * math.sqrt(2) * vol / edges.max(axis=1) ** 3  # 1 for the regular tetrahedron
@@ -100,7 +100,7 @@ def inner_faces(geom):
     facets = geom.facet_tags.find(G.TAGS["inner"])
     ctag = np.zeros(mesh.topology.index_map(3).size_local, dtype=np.int32)
     ctag[geom.cell_tags.indices] = geom.cell_tags.values
-    tri = mesh.geometry.x[dolfinx.mesh.entities_to_geometry(mesh, 2, facets)]
+    tri = mesh.geometry.x[dolfinx.mesh.entities_to_geometry(mesh, 2, facets)[:, :3]]  # vertices (curved: first 3)
     tags = np.array([ctag[f2c.links(f)[0]] for f in facets])
     return tri, tags
 
@@ -118,7 +118,7 @@ def ellipse(patch, n=200):
 
 def cross_section(geom, z0):
     """Polygons of the tetrahedra cut by the plane z = z0, with their cell tags."""
-    x = geom.mesh.geometry.x[geom.mesh.geometry.dofmaps[0]]
+    x = geom.mesh.geometry.x[geom.mesh.geometry.dofmaps[0][:, :4]]  # the vertices (curved cells: first 4 nodes)
     ctag = np.zeros(len(x), dtype=np.int32)
     ctag[geom.cell_tags.indices] = geom.cell_tags.values
     polys, tags = [], []

@@ -189,3 +189,22 @@ def test_warm_up_cache(tmp_path):
     assert len(list(tmp_path.glob("*.npz"))) == 2 and not np.array_equal(st["u_i"], first["u_i"])
     for x in (s, ref, other):
         x.close()
+
+
+def test_curved_cells_mass_consistent(tmp_path):
+    """On curved (order-2) cells the lumped mass of the right-hand side is the vertex-rule diagonal of the system
+    matrix, so diffusion leaves a uniform field uniform (A 1 = M_L 1, as on straight cells), and it integrates the
+    curved wall's volume (an annulus) far better than the vertex rule on straight cells integrates its own."""
+    from colontwin.geometry import build_colon
+
+    geo = build_colon(length=4.0, mesh_size=1.0, patch=None, geometry_order=2, cache_dir=tmp_path)
+    s = EPSolver.from_geometry(geo)
+    ones = s._A["s"].createVecRight()
+    ones.set(1.0)
+    for layer in ("s", "i"):
+        y = s._A[layer].createVecLeft()
+        s._A[layer].mult(ones, y)
+        assert np.max(np.abs(y.array - s._lumped_mass[: s.n_nodes])) < 1e-12
+    vol = np.pi * (3.0**2 - 2.5**2) * 4.0
+    assert s._lumped_mass[: s.n_nodes].sum() == pytest.approx(vol, rel=2e-3)
+    s.close()

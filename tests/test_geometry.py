@@ -22,7 +22,7 @@ def _integral(mesh, form_integrand, measure):
 
 
 def _measures(geom):
-    md = {"quadrature_degree": 1}
+    md = {"quadrature_degree": 1 if geom.geometry_order == 1 else 2}
     dx = ufl.Measure("dx", domain=geom.mesh, subdomain_data=geom.cell_tags, metadata=md)
     ds = ufl.Measure("ds", domain=geom.mesh, subdomain_data=geom.facet_tags, metadata=md)
     return dx, ds
@@ -49,7 +49,8 @@ def test_quick_preset_shape_and_tags(quick):
     assert r.min() >= ri * (1 - 1e-6) and r.max() <= ro * (1 + 1e-6)
     assert np.isclose(r.min(), ri, rtol=1e-6) and np.isclose(r.max(), ro, rtol=1e-6)
     assert x[:, 2].min() == pytest.approx(0.0, abs=1e-9) and x[:, 2].max() == pytest.approx(L, rel=1e-12)
-    assert 2000 < x.shape[0] < 6000  # "a few thousand vertices"
+    assert geom.geometry_order == 2 and geom.mesh.geometry.cmaps[0].degree == 2  # curved cells
+    assert 2000 < geom.mesh.topology.index_map(0).size_local < 6000  # "a few thousand vertices"
 
     num_cells = geom.mesh.topology.index_map(3).size_local
     assert sorted(set(geom.cell_tags.values)) == [TAGS["tissue"], TAGS["patch"]]
@@ -57,16 +58,18 @@ def test_quick_preset_shape_and_tags(quick):
     assert len(G.patch_cells(geom)) == np.count_nonzero(geom.cell_tags.values == TAGS["patch"]) > 0
 
     dx, ds = _measures(geom)
-    # Areas and volumes of a faceted cylinder: chord error ~ (h/r)^2 / 24, below 1 % here.
+    # Areas and volumes of the curved cylinders: 1e-4 (a faceted one misses the lumen area by 0.5 %, see
+    # test_straight_cells_are_faceted)
     areas = {name: _integral(geom.mesh, 1.0, ds(TAGS[name])) for name in ("inner", "outer", "proximal", "distal")}
-    assert areas["inner"] == pytest.approx(2 * math.pi * ri * L, rel=1e-2)
-    assert areas["outer"] == pytest.approx(2 * math.pi * ro * L, rel=1e-2)
+    assert areas["inner"] == pytest.approx(2 * math.pi * ri * L, rel=1e-4)
+    assert areas["outer"] == pytest.approx(2 * math.pi * ro * L, rel=1e-4)
     for end in ("proximal", "distal"):
-        assert areas[end] == pytest.approx(math.pi * (ro**2 - ri**2), rel=2e-2)
+        assert areas[end] == pytest.approx(math.pi * (ro**2 - ri**2), rel=1e-3)
     total = _integral(geom.mesh, 1.0, dx)
-    assert total == pytest.approx(math.pi * (ro**2 - ri**2) * L, rel=1e-2)
+    assert total == pytest.approx(math.pi * (ro**2 - ri**2) * L, rel=1e-4)
     # All boundary facets are tagged: tagged area = total boundary area.
-    assert sum(areas.values()) == pytest.approx(_integral(geom.mesh, 1.0, ufl.ds(domain=geom.mesh)), rel=1e-12)
+    assert sum(areas.values()) == pytest.approx(_integral(geom.mesh, 1.0, ufl.ds(domain=geom.mesh, metadata=ds.metadata())),
+                                           rel=1e-12)
 
 
 def test_patch_volume_and_location(quick):
@@ -78,7 +81,7 @@ def test_patch_volume_and_location(quick):
     assert vol == pytest.approx(flat, rel=0.10)  # the issue's criterion
     # curvature correction 1 + h / (2 r_i) = 1.06: the mesh must see it (faceting costs < 1 %)
     assert p.volume(ri) == pytest.approx(flat * 1.06)
-    assert vol == pytest.approx(p.volume(ri), rel=1e-2)
+    assert vol == pytest.approx(p.volume(ri), rel=1e-5)  # curved cells: the patch surface is not faceted
     assert vol / flat > 1.04
     # every patch cell lies in the ellipse (dz/r_max)^2 + (r_i dphi/r_min)^2 <= 1, r in [r_i, r_i + h]
     x = geom.mesh.geometry.x[geom.mesh.geometry.dofmaps[0][G.patch_cells(geom)]]  # (n, 4, 3)
@@ -156,12 +159,30 @@ def test_input_node_order(quick):
         gmsh.finalize()
     x_input = np.empty((len(tags), 3))
     x_input[tags.astype(np.int64) - 1] = coords.reshape(-1, 3)
-    assert np.allclose(V.tabulate_dof_coordinates(), x_input[perm], rtol=0, atol=1e-12)
     assert np.array_equal(geom.mesh.geometry.x, x_input[geom.mesh.geometry.input_global_indices])
+    # curved mesh: the P1 nodes are the cell vertices, numbered in gmsh order with the mid-edge nodes skipped
+    vertex_tags = np.unique(geom.mesh.geometry.input_global_indices[geom.mesh.geometry.dofmaps[0][:, :4]])
+    assert vertex_tags.size == n
+    assert np.allclose(V.tabulate_dof_coordinates(), x_input[vertex_tags][perm], rtol=0, atol=1e-12)
     W = dolfinx.fem.functionspace(geom.mesh, ("Lagrange", 1, (3,)))
     assert np.array_equal(G.input_node_order(W), perm)
     with pytest.raises(ValueError, match="'V'"):
         G.input_node_order(dolfinx.fem.functionspace(geom.mesh, ("Lagrange", 2)))
+
+
+def test_straight_cells_are_faceted(cache):
+    """geometry_order 1: straight cells, P1 nodes = gmsh nodes (perm = tag - 1), a faceted lumen (area -0.5 %)."""
+    geom = G.build_colon(mesh_size=1.0, patch=None, geometry_order=1, cache_dir=cache)
+    assert geom.geometry_order == 1 and geom.mesh.geometry.cmaps[0].degree == 1
+    V = dolfinx.fem.functionspace(geom.mesh, ("Lagrange", 1))
+    perm = G.input_node_order(V)
+    x_input = np.empty_like(geom.mesh.geometry.x)
+    x_input[np.asarray(geom.mesh.geometry.input_global_indices)] = geom.mesh.geometry.x
+    assert x_input.shape[0] == perm.size == geom.mesh.topology.index_map(0).size_local
+    assert np.allclose(V.tabulate_dof_coordinates(), x_input[perm], rtol=0, atol=1e-12)
+    dx, ds = _measures(geom)
+    inner = _integral(geom.mesh, 1.0, ds(TAGS["inner"]))
+    assert -6e-3 < inner / (2 * math.pi * 2.5 * 50.0) - 1 < -3e-3
 
 
 def test_rotated_full_thickness_patch(cache):
@@ -234,7 +255,7 @@ def test_mesh_command_writes_paraview_files(quick, cache, tmp_path, monkeypatch,
     s = summary(geom)
     line = capsys.readouterr().out.strip()
     assert line.count("\n") == 0 and f"cells={s['cells']}" in line and f"patch_cells={s['patch_cells']}" in line
-    assert s["vertices"] == geom.mesh.geometry.x.shape[0] and s["patch_cells"] == len(G.patch_cells(geom))
+    assert s["vertices"] == geom.mesh.topology.index_map(0).size_local and s["patch_cells"] == len(G.patch_cells(geom))
     assert s["patch_volume"] == pytest.approx(geom.patch.volume(2.5), rel=1e-2)
     out = tmp_path / "out"
     assert (out / "mesh.xdmf").exists() and (out / "mesh.h5").exists() and (out / "fibres.bp").is_dir()

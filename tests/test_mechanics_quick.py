@@ -30,8 +30,8 @@ def test_quick_inflation_and_lame(quick_inflated):
     ri, ro = geo.inner_radius, geo.outer_radius
     r_ex = analytic.thick_wall_inner_radius(p0, ri, ro)
     err = (m["r_inner"] - ri) / (r_ex - ri) - 1
-    # the quick mesh has ~16 facets around the lumen: the faceted (P1) geometry costs ~3 % (see docs)
-    assert np.all(np.abs(err) < 0.04) and abs(err.mean()) < 0.035
+    # issue target 2 %; measured 0.2 % on the curved quick mesh (a faceted 16-gon lumen costs 2.8 %, see docs)
+    assert np.all(np.abs(err) < 0.01) and abs(err.mean()) < 0.005
     assert np.all(np.abs(m["p_sensor"] / p0 - 1) < 0.10)
     react = s.reactions()
     assert np.abs(react["point"]).max() < 1e-8

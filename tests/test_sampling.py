@@ -51,3 +51,27 @@ def test_ring_points_geometry():
     assert np.allclose(p[..., 0].mean(axis=1), 0) and np.allclose(p[1, :, 2], 2.0)
     with pytest.raises(ValueError, match="radius"):
         ring_points(np.array([0.0]), -1.0)
+
+
+def test_curved_cells_pull_back(tmp_path):
+    """On curved (order-2) cells the isoparametric P2 space holds every linear function exactly, so sampling one at
+    random wall points and on the true cylinders (the mesh boundary) tests the Newton pull-back; P1 on the same mesh
+    is only approximate (its basis is linear in reference, not physical, coordinates)."""
+    from colontwin.geometry import build_colon
+
+    geo = build_colon(length=4.0, mesh_size=1.0, patch=None, geometry_order=2, cache_dir=tmp_path)
+    assert geo.mesh.geometry.cmaps[0].degree == 2
+    exact = lambda x: 1 + 2 * x[0] - x[1] + 0.5 * x[2]  # noqa: E731
+    rng = np.random.default_rng(1)
+    n = 40
+    r, th, z = rng.uniform(2.5, 3.0, n), rng.uniform(0, 2 * np.pi, n), rng.uniform(0, 4.0, n)
+    pts = np.concatenate([np.stack([r * np.cos(th), r * np.sin(th), z], axis=1),
+                          ring_points(np.array([1.3]), 2.5, 16)[0], ring_points(np.array([2.7]), 3.0, 16)[0]])
+    errs = {}
+    for degree in (1, 2):
+        V = fem.functionspace(geo.mesh, ("Lagrange", degree))
+        f = fem.Function(V)
+        f.interpolate(exact)
+        errs[degree] = np.max(np.abs(PointSampler(V, pts)(f) - exact(pts.T)))
+    assert errs[2] < 1e-9
+    assert errs[1] > 1e3 * errs[2]  # the test would not notice a wrong pull-back on P1 only

@@ -21,7 +21,7 @@ DOCS = ROOT / "docs"
 
 MODEL_ORDER = ["geometry", "ep", "mechanics", "manometry", "coupling", "scenes", "fmi"]
 CATALOGUE = ROOT / "src" / "colontwin" / "scenes" / "catalogue"
-BENCH_ORDER = ["geometry", "ep", "mechanics", "fmi", "coupled", "scenes"]
+BENCH_ORDER = ["geometry", "geometry_order", "ep", "mechanics", "fmi", "coupled", "scenes"]
 
 MODEL_HEAD = """# colontwin: the model as implemented
 
@@ -39,6 +39,7 @@ dimensionless. Assembled by `tools/assemble_docs.py` from `docs/model/<topic>.md
 | eps_i(z) | "space dependent", not given | linear 0.08 -> 0.057 1/s (6.05 -> 5.40 cpm intrinsic) | colonic frequencies, and the tube locks in ~510 s (paper: 550 s) with the SMC conducting every wave | Electrophysiology |
 | eq. 4, gamma(V) | jumps to (1 - e)^2 ~ 2.95 at V_th, not monotone | smooth monotone activation in [0, 1) (default), literal form selectable | a jump makes Newton fail and is not an activation | Mechanics |
 | eq. 9, Psi | energy on "C"; no volumetric term | energy on C_e, plus -2 mu ln J_e | active strain evaluates the energy on F_e; the ln term vanishes at J = 1 and makes the rest state p = 0 across the patch boundary | Mechanics |
+| cylinder discretisation | not stated | curved (second-order) cells on every preset, P1/P2 fields unchanged | straight cells make the quick lumen a 16-gon: 2.8 % error in the wall's inflation; curved cells 0.2 % at the same dofs and LU cost (solve 1.1-1.3x) | Geometry |
 | Appendix C, Rodrigues axis | rotate n_c about n_l | rotate about n_r | keeps the collagen fibres in the wall's tangent plane | Geometry |
 | roller ends | u . n = 0 only | plus point constraints on x, y translation and z rotation | removes the rigid modes the rollers leave free, without stiffening (reactions are zero) | Mechanics |
 | Lame's formula | sigma_c "at the wall" | sigma_c ring-averaged at the inner wall | Lame's p_i is the inner-surface hoop stress relation | Manometry |
@@ -53,6 +54,12 @@ Every table and figure below is written by a script in `benchmarks/` (rerun all 
 `tools/assemble_docs.py` assembles this file). Machine: 2 cores, 24 GB, no GPU, Debian 12, CPython 3.13 (static),
 DOLFINx 0.11 / PETSc 3.25 (MUMPS), serial runs; some sections were measured while other jobs shared the cores, which
 they say. Variants are compared as ratios measured in one run.
+
+Since 2026-12-15 the presets mesh the tube with curved (second-order) cells. Sections on the presets measured before
+that (preset build times, EP speed on the tube, mechanics presets and re-solve speed, FMI overhead of the twin,
+scenes) used straight cells; the section *Straight vs curved cells* measures what the switch changes on the same
+mesh: the same dofs and the same LU factorisation (solve time 1.1-1.3x), the wall's inflation error 13x smaller,
+sensor p_i under activation by 4 % (P2/P1).
 
 """
 

@@ -39,11 +39,12 @@ TAGS = {"tissue": 1, "patch": 2, "inner": 11, "outer": 12, "proximal": 13, "dist
 #: Bumped whenever the construction changes, so cached meshes of older code are not reused.
 GEOMETRY_VERSION = 1
 
-#: Presets: global mesh size (cm); the patch size follows the rule of ``build_colon``.
+#: Presets: global mesh size (cm) and geometry order; the patch size follows the rule of ``build_colon``.
+#: Curved (order-2) cells: same dofs and solve cost, ~13x smaller inflation error on quick (docs/benchmarks.md).
 PRESETS: dict[str, dict[str, float]] = {
-    "quick": {"mesh_size": 1.0},
-    "default": {"mesh_size": 0.5},
-    "fine": {"mesh_size": 0.25},
+    "quick": {"mesh_size": 1.0, "geometry_order": 2},
+    "default": {"mesh_size": 0.5, "geometry_order": 2},
+    "fine": {"mesh_size": 0.25, "geometry_order": 2},
 }
 
 _SPLINE_POINTS = 96  # control points of the patch outline (interpolating periodic cubic B-spline)
@@ -114,6 +115,7 @@ class ColonGeometry:
     msh_path: Path
     patch_mesh_size: float | None = None
     refine_margin: float | None = None
+    geometry_order: int = 1
 
     @property
     def outer_radius(self) -> float:
@@ -123,8 +125,11 @@ class ColonGeometry:
 # --- parameters, validation, cache key ------------------------------------------------------------------------
 
 
-def _parameters(length, inner_radius, wall_thickness, mesh_size, patch, patch_mesh_size, refine_margin) -> dict:
+def _parameters(length, inner_radius, wall_thickness, mesh_size, patch, patch_mesh_size, refine_margin,
+                geometry_order=1) -> dict:
     """Validate and canonicalise; returns the JSON-able dict that keys the cache."""
+    if geometry_order not in (1, 2) or isinstance(geometry_order, bool):
+        raise ValueError(f"parameter 'geometry_order' must be 1 (straight cells) or 2 (curved), got {geometry_order!r}")
     L = _positive("length", length)
     ri = _positive("inner_radius", inner_radius)
     w = _positive("wall_thickness", wall_thickness)
@@ -132,7 +137,7 @@ def _parameters(length, inner_radius, wall_thickness, mesh_size, patch, patch_me
     patch = PatchSpec.coerce(patch)
     params: dict[str, Any] = {
         "length": L, "inner_radius": ri, "wall_thickness": w, "mesh_size": ms, "patch": None,
-        "patch_mesh_size": None, "refine_margin": None,
+        "patch_mesh_size": None, "refine_margin": None, "geometry_order": int(geometry_order),
     }
     if patch is not None:
         if patch.thickness > w:
@@ -280,10 +285,24 @@ def _build_model(params: dict) -> None:
     for name, value in {
         "Mesh.MeshSizeFromPoints": 0, "Mesh.MeshSizeFromCurvature": 0, "Mesh.MeshSizeExtendFromBoundary": 0,
         "Mesh.MeshSizeMax": ms, "Mesh.MeshSizeMin": 0.0, "Mesh.Algorithm": 6, "Mesh.Algorithm3D": 1,
-        "Mesh.RandomSeed": 1, "Mesh.Optimize": 1, "Mesh.OptimizeNetgen": 1, "Mesh.ElementOrder": 1, "Mesh.SaveAll": 0, "Mesh.Binary": 1,
+        "Mesh.RandomSeed": 1, "Mesh.Optimize": 1, "Mesh.OptimizeNetgen": 1, "Mesh.ElementOrder": params["geometry_order"],
+        "Mesh.SecondOrderLinear": 0, "Mesh.HighOrderOptimize": 0, "Mesh.SaveAll": 0, "Mesh.Binary": 1,
     }.items():
         gmsh.option.setNumber(name, value)
     gmsh.model.mesh.generate(3)
+    if params["geometry_order"] > 1:
+        _check_jacobians()
+
+
+def _check_jacobians() -> None:
+    """Curved cells: every tetrahedron must keep a positive Jacobian (a mid-edge node moved onto the cylinder can
+    fold a thin cell); raise rather than hand a folded mesh to the solvers."""
+    types, tags, _ = gmsh.model.mesh.getElements(3)
+    for tags_t in tags:
+        q = np.asarray(gmsh.model.mesh.getElementQualities(tags_t, "minSJ"))
+        if q.size and q.min() <= 0.0:
+            raise RuntimeError(f"{int(np.sum(q <= 0))} curved cells have a non-positive Jacobian; use geometry_order"
+                               " 1 or a smaller mesh_size")
 
 
 class _GmshSession:
@@ -352,22 +371,26 @@ def load_colon(msh_path: str | Path, comm: MPI.Comm = MPI.COMM_WORLD) -> ColonGe
         mesh=data.mesh, cell_tags=data.cell_tags, facet_tags=data.facet_tags, length=params["length"],
         inner_radius=params["inner_radius"], wall_thickness=params["wall_thickness"], mesh_size=params["mesh_size"],
         patch=patch, msh_path=msh_path, patch_mesh_size=params["patch_mesh_size"],
-        refine_margin=params["refine_margin"])
+        refine_margin=params["refine_margin"], geometry_order=int(params.get("geometry_order", 1)))
 
 
 def build_colon(length: float = 50.0, inner_radius: float = 2.5, wall_thickness: float = 0.5,
                 mesh_size: float = 1.0, patch: PatchSpec | Mapping[str, Any] | None = None,
                 comm: MPI.Comm = MPI.COMM_WORLD, cache_dir: str | Path | None = None, *,
-                patch_mesh_size: float | None = None, refine_margin: float | None = None) -> ColonGeometry:
+                patch_mesh_size: float | None = None, refine_margin: float | None = None,
+                geometry_order: int = 1) -> ColonGeometry:
     """Mesh the colon segment (cm), or read it from the on-disk cache when these parameters were meshed before.
 
     ``patch``: PatchSpec, a mapping of its fields, or None (no patch). ``patch_mesh_size`` (cm, default
     min(mesh_size / 2, patch thickness)) is the size inside the patch and within ``refine_margin`` (cm, default
-    0.5) of its boundary; the size grows linearly to ``mesh_size`` over a further 2 mesh_size. The cache key
+    0.5) of its boundary; the size grows linearly to ``mesh_size`` over a further 2 mesh_size.
+    ``geometry_order`` 2 gives curved (10-node) tetrahedra whose mid-edge nodes lie on the cylinders and the patch
+    surface, so the lumen is not faceted; P1 fields still live on the vertices. The cache key
     hashes all of these plus the gmsh version and ``GEOMETRY_VERSION``; ``cache_dir`` defaults to
     ``default_cache_dir()``. Invalid input raises ValueError naming the parameter.
     """
-    params = _parameters(length, inner_radius, wall_thickness, mesh_size, patch, patch_mesh_size, refine_margin)
+    params = _parameters(length, inner_radius, wall_thickness, mesh_size, patch, patch_mesh_size, refine_margin,
+                         geometry_order)
     root = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     msh_path = root / f"colon-{_cache_key(params)}.msh"
     error = None
@@ -409,17 +432,24 @@ def patch_cells(geometry: ColonGeometry) -> np.ndarray:
 
 
 def input_node_order(V: dolfinx.fem.FunctionSpace) -> np.ndarray:
-    """For a (scalar or blocked vector) P1 space on a linear mesh: ``perm[dof] = input node index`` (the gmsh node
-    tag minus one) for every local dof (owned then ghost) node. A nodal field ``f_in`` given in the mesh's input
-    order is loaded with ``u.x.array.reshape(-1, bs)[:] = f_in[perm]`` and read back with ``f_in[perm] = ...``."""
+    """For a (scalar or blocked vector) P1 space: ``perm[dof] = input node index`` for every local dof (owned then
+    ghost) node. On a linear mesh the input index is the gmsh node tag minus one; on a curved mesh only the cell
+    vertices carry P1 dofs, and their input index is the rank of their tag among the vertex tags (the mid-edge nodes
+    are skipped, the gmsh order kept). A nodal field ``f_in`` given in the mesh's input order is loaded with
+    ``u.x.array.reshape(-1, bs)[:] = f_in[perm]`` and read back with ``f_in[perm] = ...``."""
     mesh = V.mesh
-    if V.element.basix_element.degree != 1 or mesh.geometry.cmaps[0].degree != 1:
-        raise ValueError("parameter 'V' must be a P1 space on a linear mesh")
+    if V.element.basix_element.degree != 1:
+        raise ValueError("parameter 'V' must be a P1 space")
     tdim = mesh.topology.dim
     num_cells = mesh.topology.index_map(tdim).size_local + mesh.topology.index_map(tdim).num_ghosts
     dofs = V.dofmap.list[:num_cells]
-    nodes = mesh.geometry.dofmaps[0][:num_cells]
+    # Lagrange geometry dofs list the cell's vertices first, in the same reference order as the P1 dofs
+    nodes = mesh.geometry.dofmaps[0][:num_cells, : dofs.shape[1]]
     imap = V.dofmap.index_map
     perm = np.full(imap.size_local + imap.num_ghosts, -1, dtype=np.int64)
     perm[dofs.ravel()] = np.asarray(mesh.geometry.input_global_indices, dtype=np.int64)[nodes.ravel()]
+    if mesh.geometry.cmaps[0].degree > 1:
+        if mesh.comm.size != 1:
+            raise NotImplementedError("input_node_order on a curved mesh is serial")
+        perm = np.unique(perm, return_inverse=True)[1].astype(np.int64)
     return perm

@@ -4,8 +4,10 @@ Sensors (HRM rings, EP probes) sample fields at fixed points of the reference co
 run; locating the points and tabulating the basis is done once in :class:`PointSampler`, after which every sample is
 one sparse matrix-vector product over the Function's local array.
 
-Serial meshes with affine (degree-1) simplex geometry and Lagrange spaces without dof transformations (P1, P2) are
-supported, which is what the colon solvers use; anything else raises ``NotImplementedError``.
+Serial simplex meshes with straight (degree-1) or curved (degree-2) cells and Lagrange spaces without dof
+transformations (P1, P2) are supported, which is what the colon solvers use; anything else raises
+``NotImplementedError``. On curved cells the reference coordinates come from the coordinate element's Newton
+pull-back, once per point.
 """
 
 from __future__ import annotations
@@ -68,8 +70,9 @@ class PointSampler:
         mesh = V.mesh
         if mesh.comm.size != 1:
             raise NotImplementedError("PointSampler is serial")
-        if mesh.geometry.cmaps[0].degree != 1:
-            raise NotImplementedError("PointSampler needs affine geometry")
+        cmap = mesh.geometry.cmaps[0]
+        if cmap.degree > 2:
+            raise NotImplementedError("PointSampler supports straight or quadratic (curved) cells")
         if V.element.needs_dof_transformations:
             raise NotImplementedError("PointSampler supports Lagrange spaces without dof transformations (P1, P2)")
         points = np.asarray(points, dtype=float)
@@ -79,12 +82,15 @@ class PointSampler:
         self.bs = V.dofmap.index_map_bs
         x = points.reshape(-1, 3)
         cells = _locate(mesh, x)
-        # reference coordinates by inverting the affine map of each cell
-        gdofs = mesh.geometry.dofmaps[0][cells]  # (npts, nverts)
-        X = mesh.geometry.x[gdofs]  # (npts, nverts, 3)
+        gdofs = mesh.geometry.dofmaps[0][cells]  # (npts, ngeom)
+        X = mesh.geometry.x[gdofs]  # (npts, ngeom, 3)
         tdim = mesh.topology.dim
-        J = np.transpose(X[:, 1:tdim + 1, :tdim] - X[:, :1, :tdim], (0, 2, 1))  # (npts, gdim, tdim)
-        ref = np.linalg.solve(J, (x[:, :tdim] - X[:, 0, :tdim])[..., None])[..., 0]
+        if cmap.degree == 1:  # invert the affine map of each cell
+            J = np.transpose(X[:, 1:tdim + 1, :tdim] - X[:, :1, :tdim], (0, 2, 1))  # (npts, gdim, tdim)
+            ref = np.linalg.solve(J, (x[:, :tdim] - X[:, 0, :tdim])[..., None])[..., 0]
+        else:
+            ref = np.concatenate([cmap.pull_back(x[i:i + 1, :tdim], X[i, :, :tdim], tol=1e-12, maxit=30)
+                                  for i in range(x.shape[0])])
         basix_el = V.ufl_element().basix_element if self.bs == 1 else V.ufl_element().sub_elements[0].basix_element
         phi = np.empty((x.shape[0], basix_el.dim))
         for i in range(x.shape[0]):  # one-off set-up cost

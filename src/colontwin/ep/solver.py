@@ -141,7 +141,6 @@ class EPSolver:
         self.patch_fraction = frac.array / vol.array
         self.reaction_factor = p["reaction_patch_factor"] * self.patch_fraction + (1.0 - self.patch_fraction)
         self._r = None if np.all(self.reaction_factor == 1.0) else self.reaction_factor
-        self._lumped_mass = vol.array.copy()  # row sums of the consistent mass = vertex-rule diagonal
 
         r_max = float(self.comm.allreduce(float(self.reaction_factor.max()) if self._n_all else 1.0, op=_mpi_max()))
         dt_max = max_stable_dt(self.params, max(r_max, 1.0))
@@ -171,11 +170,19 @@ class EPSolver:
         else:
             self.displacement = None
             grad_term = ufl.inner(ufl.grad(u), ufl.grad(w))
-            dxk = ufl.dx(domain=mesh, metadata={"quadrature_degree": 0})
+            # straight cells: grad u . grad w is constant (degree 0 is exact); curved cells: degree 2
+            curved = mesh.geometry.cmaps[0].degree > 1
+            dxk = ufl.dx(domain=mesh, metadata={"quadrature_degree": 2 if curved else 0})
         self._a = {
             "s": dolfinx.fem.form(u * w * dxm + self._dt_c * self._D_s * self.D_factor * grad_term * dxk),
             "i": dolfinx.fem.form(u * w * dxm + self._dt_c * self._D_i * self.D_factor * grad_term * dxk),
         }
+        # the diagonal of the mass in the system matrix (vertex rule; = row sums of the consistent mass on straight
+        # cells); the right-hand side uses the same numbers, so a uniform state stays uniform on curved cells too
+        lumped = dolfinx.fem.assemble_vector(dolfinx.fem.form(w * dxm))
+        lumped.scatter_reverse(dolfinx.la.InsertMode.add)
+        lumped.scatter_forward()
+        self._lumped_mass = lumped.array.copy()
         self._A = {k: dolfinx.fem.petsc.assemble_matrix(a) for k, a in self._a.items()}
         for A in self._A.values():
             A.assemble()

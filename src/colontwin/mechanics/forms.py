@@ -13,6 +13,8 @@ as O(h^2), so the method stays consistent; the inf-sup stable P2/P1 pair needs n
 
 from __future__ import annotations
 
+import dolfinx
+import numpy as np
 import ufl
 
 from colontwin.mechanics.energy import first_piola
@@ -37,7 +39,22 @@ def residual_forms(u, p, F_a_inv, directions, mat, p0, ds_inner, dx, zeta=None):
     return R_u, R_p
 
 
+def cell_diameter(mesh):
+    """h_K (cm): ufl.CellDiameter on straight cells; on curved cells (which UFL cannot measure) a DG0 Function
+    holding the largest vertex-to-vertex distance, i.e. the diameter of the straight cell on the same vertices."""
+    if mesh.geometry.cmaps[0].degree == 1:
+        return ufl.CellDiameter(mesh)
+    tdim = mesh.topology.dim
+    n = mesh.topology.index_map(tdim).size_local + mesh.topology.index_map(tdim).num_ghosts
+    x = mesh.geometry.x[mesh.geometry.dofmaps[0][:n, : tdim + 1]]  # vertices come first
+    d = [np.linalg.norm(x[:, a] - x[:, b], axis=1) for a in range(tdim + 1) for b in range(a)]
+    Q0 = dolfinx.fem.functionspace(mesh, ("DG", 0))
+    h = dolfinx.fem.Function(Q0, name="h_K")
+    h.x.array[Q0.dofmap.list[:n, 0]] = np.max(d, axis=0)
+    return h
+
+
 def stabilisation(mesh, zeta_stab, mu):
     """zeta = zeta_stab h_K^2 / (2 mu) (cm^2/kPa)."""
-    h = ufl.CellDiameter(mesh)
+    h = cell_diameter(mesh)
     return zeta_stab * h**2 / (2.0 * mu)
