@@ -193,8 +193,8 @@ def test_warm_up_cache(tmp_path):
 
 def test_curved_cells_mass_consistent(tmp_path):
     """On curved (order-2) cells the lumped mass of the right-hand side is the vertex-rule diagonal of the system
-    matrix, so diffusion leaves a uniform field uniform (A 1 = M_L 1, as on straight cells), and it integrates the
-    curved wall's volume (an annulus) far better than the vertex rule on straight cells integrates its own."""
+    matrix, so diffusion leaves a uniform field uniform (A 1 = M_L 1, as on straight cells; with the former
+    degree-2 row sums on the right-hand side it would drift), and it sums to the curved wall's volume (an annulus)."""
     from colontwin.geometry import build_colon
 
     geo = build_colon(length=4.0, mesh_size=1.0, patch=None, geometry_order=2, cache_dir=tmp_path)
