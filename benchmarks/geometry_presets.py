@@ -244,7 +244,9 @@ def write_markdown(rows, conv):
         "All presets: L = 50, r_i = 2.5, wall 0.5 cm, patch r_min = 2, r_max = 3, h = 0.3 cm at z = 25 cm.",
         "`build` is gmsh from an empty cache (geometry, meshing, Netgen optimisation, write) plus the read;",
         "`load` is the cache hit; `fibres` is `compute_fibres` (two Laplace solves, CG + GAMG).",
-        "Quality q = 6 sqrt(2) V / l_max^3 (1 for the regular tetrahedron).",
+        "Quality q = 6 sqrt(2) V / l_max^3 (1 for the regular tetrahedron) of the straight cell on each cell's "
+        "vertices. The presets have curved (second-order) cells: building them costs 2.5-3x the straight mesh "
+        "(1.5 / 3.8 / 26 s before the switch), loading ~3x (more nodes), the cells and vertices are the same.",
         "",
         "| preset | mesh_size | patch size | vertices | cells | patch cells | patch volume (cm^3) | exact | build (s) "
         "| load (s) | fibres (s) | q min | q 1 % | mean edge patch / far (cm) |",
@@ -260,8 +262,9 @@ def write_markdown(rows, conv):
     lines += [
         "",
         f"pi r_min r_max h = {flat:.4f} cm^3; the exact patch volume with the wall curvature is "
-        f"pi r_min r_max h (1 + h / (2 r_i)) = {flat * 1.06:.4f} cm^3 (+6 %). The meshed volume falls slightly "
-        "below the exact one because the faceted outer patch face (r = r_i + h) is inscribed in its cylinder.",
+        f"pi r_min r_max h (1 + h / (2 r_i)) = {flat * 1.06:.4f} cm^3 (+6 %). The curved cells mesh it to "
+        "within 1e-5 (straight cells fell 0.03-0.2 % below it: their faceted outer patch face is inscribed in its "
+        "cylinder).",
         "",
         "## Fibre convergence on a straight tube",
         "",

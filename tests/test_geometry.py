@@ -218,6 +218,8 @@ def test_rotated_full_thickness_patch(cache):
         ({"patch": {"r_max": 30.0}}, "center_z"),
         ({"patch": {"colour": 1}}, "colour"),
         ({"patch": {}, "patch_mesh_size": 0.0}, "patch_mesh_size"),
+        ({"geometry_order": 3}, "geometry_order"),
+        ({"geometry_order": True}, "geometry_order"),
     ],
 )
 def test_bad_input_names_the_parameter(kwargs, name, tmp_path):

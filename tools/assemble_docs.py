@@ -56,7 +56,7 @@ DOLFINx 0.11 / PETSc 3.25 (MUMPS), serial runs; some sections were measured whil
 they say. Variants are compared as ratios measured in one run.
 
 Since 2026-12-15 the presets mesh the tube with curved (second-order) cells. Sections on the presets measured before
-that (preset build times, EP speed on the tube, mechanics presets and re-solve speed, FMI overhead of the twin,
+that (EP speed on the tube, mechanics presets and re-solve speed, FMI overhead of the twin,
 scenes) used straight cells; the section *Straight vs curved cells* measures what the switch changes on the same
 mesh: the same dofs and the same LU factorisation (solve time 1.1-1.3x), the wall's inflation error 13x smaller,
 sensor p_i under activation by 4 % (P2/P1).
