@@ -12,8 +12,9 @@ Thin adapter, no physics. Interface (1-based flattened blocks, nodes in the mesh
   two-way lumen scene (config ``lumen_load``) also the input ``p_lumen_profile[1..M]`` (kPa, the lumen pressure at
   the stations: a follower load on the inner wall added to p0);
 * parameters: the mechanics group (Table tm, Table 2, p0 (tunable), zeta_stab, activation, element, solver: the
-  named solver configuration) and the patch group (patch_enabled, mu_patch, alpha_patch_factor) of
-  ``colontwin.parameters``;
+  named solver configuration; model: 'full' (3-D on the baked mesh) or 'axisymmetric' (the (r, z) section of the
+  baked tube with section_cells through the wall, ``colontwin.twin.axisymmetric``: same blocks, one rank, no
+  patch)) and the patch group (patch_enabled, mu_patch, alpha_patch_factor) of ``colontwin.parameters``;
 * constants: ``n_nodes``, ``length``, ``inner_radius``, ``wall_thickness``, ``patch_center_z``, ``sensor_z[1..36]``,
   ``preset``;
 * ``ranks`` (1: the solver runs in the host process; K > 1: on its own MPI worker group of K ranks,
@@ -38,9 +39,7 @@ class ColonMechanics(ComponentSlave):
         from colontwin.twin.components import mechanics_interface
 
         self.baked = BakedMesh(self)
-        # 'model' (and its 'section_cells') is not an FMU parameter: the axisymmetric model runs in process only (colontwin.twin.axisymmetric)
-        self.register_parameters(MECHANICS, [n for n in MECHANICS if n not in ("model", "section_cells")],
-                                 tunable=("p0",), group="mechanics")
+        self.register_parameters(MECHANICS, tunable=("p0",), group="mechanics")
         self.register_parameters(PATCH, group="patch")
         self.lumen_load = bool(self.config.get("lumen_load", False))
         self.register_ranks()

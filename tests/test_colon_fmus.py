@@ -9,7 +9,7 @@
   solver skips) and one active step in a foreign host: exit 0, rest state exactly, and the active step equals the API.
 * Both FMUs pass the builder's validation, which reports what ``fmpy.validation.validate_fmu`` reports
   (``tests/test_fmi_build.py``; fmpy's own name check takes ~5 ms per variable: ~70 s per FMU here).
-* OSP libcosim (libcosimpy) runs the SSP package of ``colon_ssp``; its Jacobi step lags mechanics one step behind
+* OSP libcosim (libcosimpy) runs the SSP package of ``colon_ssp`` (3-D and section mechanics); its Jacobi step lags mechanics one step behind
   EP, so its p_sensor at t_{k+1} is compared with the fmpy master's (Gauss-Seidel) at t_k.
 * FMU state rollback: get state, step, set state, step gives identical outputs (EP bit for bit; mechanics within
   the re-solve tolerance, its lagged LU being a cache outside the state).
@@ -37,8 +37,8 @@ MECH = {"element": "P1P1"}
 U_UNIFORM = 0.8  # > V_th = 0.5
 
 
-def _scene(**run):
-    return scenes.load("healthy", {"mechanics": MECH, "run": {"warmup": WARMUP, **run}})
+def _scene(model: str = "full", **run):
+    return scenes.load("healthy", {"mechanics": {**MECH, "model": model}, "run": {"warmup": WARMUP, **run}})
 
 
 @pytest.fixture(scope="module")
@@ -233,6 +233,43 @@ def test_mechanics_fmu_in_foreign_host_1000_inactive_steps(fmus, mech_api, geome
     assert max(err.values()) <= 1e-12, err
 
 
+def test_mechanics_fmu_axisymmetric_is_the_section_component(fmus, geometry, wave, tmp_path):
+    """The same ColonMechanics with the parameter model = 'axisymmetric': under fmpy its blocks equal those of
+    AxisymmetricMechanicsComponent on the baked mesh to round-off (uniform: bit for bit; the wave after it: ~3e-15),
+    and its state rolls back exactly."""
+    from colontwin.lumen import cell_centres
+    from colontwin.manometry import sensor_z
+    from colontwin.twin.axisymmetric import AxisymmetricMechanicsComponent
+
+    scene = scenes.load("healthy", {"mechanics": {**MECH, "model": "axisymmetric"}})
+    params = scene.mechanics_params()
+    comp = AxisymmetricMechanicsComponent(geometry, params, sensor_z=sensor_z(geometry.length),
+                                          z_profile=cell_centres(geometry.length, scene.section("lumen").n_profile))
+    fmu = _open(fmus["ColonMechanics"], "section", tmp_path, params)
+    try:
+        for k, u_s in enumerate((np.full(wave.size, U_UNIFORM), wave)):
+            comp.blocks["u_s"][:] = u_s
+            comp.step(k * H, H)
+            fmu.set_block("u_s", u_s)
+            fmu.slave.doStep(k * H, H)
+            got = _mech_outputs(fmu)
+            assert got["newton_iterations"] == comp.scalars["newton_iterations"] > 0 and not got["skipped"]
+            for name in (*MECH_OUT, "r_profile"):
+                err = np.abs(fmu.get_block(name) - comp.blocks[name]).max() / max(1.0, np.abs(comp.blocks[name]).max())
+                assert err <= 1e-12, (name, err)
+            if k == 0:
+                state, first = fmu.slave.getFMUstate(), got
+                assert np.all(got["r_inner"] < geometry.inner_radius - 0.5)  # the uniform contraction
+        assert np.ptp(got["r_inner"]) > 0.1  # the wave: a ring, not the whole tube
+        fmu.slave.setFMUstate(state)
+        assert all(np.array_equal(fmu.get_block(n), first[n]) for n in MECH_OUT)
+        fmu.slave.freeFMUstate(state)
+        assert fmu.get("last_error") == ""
+    finally:
+        fmu.close()
+        comp.close()
+
+
 # --- validation ----------------------------------------------------------------------------------------------------
 
 def test_both_fmus_validate_and_declare_the_interface(fmus, geometry):
@@ -274,19 +311,21 @@ def test_both_fmus_validate_and_declare_the_interface(fmus, geometry):
 
 # --- a second FMI tool: OSP libcosim from the SSP package ----------------------------------------------------------
 
-def test_libcosim_runs_the_ssp_and_matches_the_master_one_step_behind(fmus, tmp_path):
+@pytest.mark.parametrize("model", ["full", "axisymmetric"])
+def test_libcosim_runs_the_ssp_and_matches_the_master_one_step_behind(fmus, tmp_path, model):
     from colontwin.coupling import run_scene
     from colontwin.fmi.ssp import read_ssd
     from colontwin.manometry.hrm import read_hrm_csv
     from colontwin.twin.specs import colon_ssp
 
     steps = 3
-    scene = _scene(t_end=steps * H)
+    scene = _scene(model, t_end=steps * H)
     ssp = colon_ssp(fmus, tmp_path / "ColonTwin.ssp", scene)
     desc = read_ssd(ssp)
     params = {c["name"]: c["parameters"] for c in desc["components"]}
     assert params["ColonEP"]["warmup"] == ("Real", WARMUP) and params["ColonEP"]["patch_enabled"] == ("Boolean", False)
     assert params["ColonMechanics"]["element"] == ("String", "P1P1") and desc["step_size"] == H
+    assert params["ColonMechanics"]["model"] == ("String", model)  # the section: a parameter of the same FMU
     n = sum(1 for c in desc["connections"] if c[1].startswith("u_s["))
     m = sum(1 for c in desc["connections"] if c[1].startswith("r_profile["))
     # u_s EP -> mechanics, r_profile mechanics -> lumen; no displacement back without feedback
@@ -300,7 +339,7 @@ def test_libcosim_runs_the_ssp_and_matches_the_master_one_step_behind(fmus, tmp_
     assert np.array_equal(cosim["time_ns"], [400_000_000 * (k + 1) for k in range(steps)])
     assert not cosim["skipped"].any()
 
-    run_scene(_scene(t_end=(steps - 1) * H), tmp_path / "master", fmus=fmus, progress=False)
+    run_scene(_scene(model, t_end=(steps - 1) * H), tmp_path / "master", fmus=fmus, progress=False)
     t_m, p_m = read_hrm_csv(tmp_path / "master" / "hrm_lame.csv")  # hrm.csv is the catheter (lumen) reading
     assert np.allclose(t_m, [0.4, 0.8])
     # Jacobi: libcosim's mechanics at t_{k+1} solved with EP's u_s(t_k); the master's at t_k with the same u_s(t_k)

@@ -51,6 +51,20 @@ def test_master_matches_direct_loop(fmus, tmp_path):
     assert (tmp_path / "master" / "fields" / "displacement.bp").is_dir()  # asked for: ParaView fields
 
 
+def test_master_matches_direct_loop_with_the_section(fmus, tmp_path):
+    """mechanics.model = 'axisymmetric' under the fmpy master (ColonMechanics' parameter, the same FMUs) equals the
+    in-process loop, and the summary names the configuration."""
+    scene = scenes.load("healthy", {**OVERRIDES, "mechanics": {"model": "axisymmetric"}})
+    runs = {d: run_scene(scene, tmp_path / d, driver=d, progress=False, fmus=fmus) for d in ("direct", "fmpy")}
+    for name in ("hrm.csv", "hrm_lame.csv"):
+        _, p_d = _read(tmp_path / "direct" / name)
+        _, p_m = _read(tmp_path / "fmpy" / name)
+        assert np.abs(p_d).max() > 1e-3 and np.max(np.abs(p_m - p_d)) <= 1e-9 * np.abs(p_d).max(), name
+    for s in runs.values():
+        assert s["status"] == "completed" and s["rows"] == 3 and s["steps"]["mechanics_solves"] == 3
+        assert s["mechanics"]["model"] == "axisymmetric" and s["mechanics"]["section_cells"] == 4
+
+
 def test_failed_step_is_rolled_back_and_reported(fmus, tmp_path):
     scene = scenes.load("healthy", {**OVERRIDES, "mechanics": {"element": "P1P1", "p0": -1e4}})
     with pytest.raises(CouplingError, match="halvings") as info:

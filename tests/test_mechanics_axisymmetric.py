@@ -172,8 +172,9 @@ def test_clear_errors():
 def test_scene_model_axisymmetric_in_process(tmp_path):
     """The healthy scene with [mechanics] model = "axisymmetric" through the in-process driver: the component's
     blocks carry the section's solution (p0 = 0.5 kPa inflates the long roller-ended tube in plane strain: r_inner
-    at every sensor within 1e-4 cm of the thick-wall solution, the revolved displacement radial); the fmpy driver,
-    a patch and mechano-electric feedback are refused with one-line errors."""
+    at every sensor within 1e-4 cm of the thick-wall solution, the revolved displacement radial); a patch,
+    mechano-electric feedback and FMU worker groups (``run.fmu_ranks``) are refused with one-line errors (the
+    section under the FMI master: tests/test_colon_fmus.py, tests/test_coupled.py)."""
     import json
 
     from colontwin import scenes
@@ -188,12 +189,13 @@ def test_scene_model_axisymmetric_in_process(tmp_path):
     r = np.loadtxt(tmp_path / "ax" / "radii.csv", delimiter=",", skiprows=1, ndmin=2)[-1, 1:37]  # r_inner_1..36
     assert np.abs(r - analytic.thick_wall_inner_radius(P0, RI, RO)).max() < 1e-4
     assert json.loads((tmp_path / "ax" / "summary.json").read_text())["expected_error"]["variant"] is None
-    with pytest.raises(ValueError, match="in process only: use --driver direct"):
-        run_scene(scene, tmp_path / "fmpy", driver="fmpy", progress=False)
+    with pytest.raises(SceneError, match="runs on one rank: set run.fmu_ranks = 1"):
+        scenes.load("healthy", {"mechanics": {"model": "axisymmetric"}, "run": {"fmu_ranks": 2}})
     from colontwin import cli
 
-    assert cli.main(["run", "healthy", "--quick", "--set", "mechanics.model=axisymmetric", "--out",
-                     str(tmp_path / "cli")]) == 2  # refused before anything is built
+    assert cli.main(["run", "healthy", "--quick", "--set", "mechanics.model=axisymmetric", "--set",
+                     "run.fmu_ranks=2", "--out", str(tmp_path / "cli")]) == 2  # refused before anything is built
+    assert not (tmp_path / "cli" / "summary.json").exists()
     with pytest.raises(SceneError, match="set patch.patch_enabled = false"):
         scenes.load("stiff_patch", {"mechanics": {"model": "axisymmetric"}})
     with pytest.raises(SceneError, match="set ep.mechano_electric_feedback = false"):

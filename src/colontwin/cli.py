@@ -161,8 +161,6 @@ def _run(args: argparse.Namespace) -> int:
         if driver == "direct" and run.fmu_ranks > 1:
             raise UsageError(f"run.fmu_ranks = {run.fmu_ranks} sets the FMUs' worker groups under the FMI master; "
                              "with --driver direct run on K ranks under mpiexec -n K")
-        if driver == "fmpy" and scene.mechanics.model != "full":
-            raise UsageError(f"mechanics.model = {scene.mechanics.model!r} runs in process only: add --driver direct")
         what = "EP alone" if run.mode == "ep_only" else "coupled"
         log.info("%s: preset %s, driver %s, %g s %s (H = %g s) after %g s EP warm-up; outputs in %s/", scene.name,
                  preset, driver, run.t_end, what, run.H, run.warmup, out)

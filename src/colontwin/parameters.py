@@ -142,7 +142,7 @@ MECHANICS = _table(
     Param("fibre_switch_width", 0.0, "-", "width eps of a smoothed tension-only fibre switch (a model change, "
           "docs/model.md, mechanics); 0: the exact (I4 - 1)_+ of eq. 8", lo=0, hi=0.1),
     Param("model", "full", "-", "mechanics model: 'full' (3-D) or 'axisymmetric' (the (r, z) section: scenes without "
-          "a patch, in process only; docs/model.md, mechanics)", kind="enum", choices=("full", "axisymmetric")),
+          "a patch or feedback, one rank; docs/model.md, mechanics)", kind="enum", choices=("full", "axisymmetric")),
     Param("section_cells", 4, "-", "model 'axisymmetric': cells through the wall of the (r, z) section (square cells "
           "along z; 4: 0.084, 8: 0.015 rel L2 of the Lame map from 16, docs/benchmarks.md)", kind="int", lo=1, hi=64),
 )

@@ -70,6 +70,13 @@ def two_way_group(lumen, *, H: float, length: float, inner_radius: float, wall_t
     return StrongGroup(("ColonMechanics", "ColonLumen"), Link(*TWO_WAY_LINK), accelerator, describe)
 
 
+def _configuration(scene: Scene) -> dict:
+    """The mechanics configuration a run states in its summary: element, solver, model (and the section's cells)."""
+    m = scene.mechanics.as_dict()
+    keys = ("element", "solver", "model") + (("section_cells",) if m["model"] == "axisymmetric" else ())
+    return {k: m[k] for k in keys}
+
+
 def inprocess_components(scene: Scene, preset: str = "quick", geometry=None) -> tuple[list, object]:
     """The twin's components in process (stepping order) on ``geometry`` (default: the preset's mesh with the
     scene's patch); returns (steppers, geometry)."""
@@ -126,8 +133,6 @@ def run_scene(scene: Scene, out_dir: str | Path, preset: str = "quick", *, drive
     if driver == "direct" and scene.run.fmu_ranks > 1:
         raise ValueError(f"run.fmu_ranks = {scene.run.fmu_ranks} sets the FMUs' worker groups (the FMI master); the "
                          "in-process driver runs on K ranks under mpiexec -n K")
-    if driver == "fmpy" and scene.study is None and scene.mechanics.model != "full":
-        raise ValueError(f"mechanics.model = {scene.mechanics.model!r} runs in process only: use --driver direct")
     if scene.study is not None:  # a study of the paper's appendices: in process, no FMU
         from colontwin.coupling.study import run_study
 
@@ -152,7 +157,7 @@ def run_scene(scene: Scene, out_dir: str | Path, preset: str = "quick", *, drive
     meta = {"scene": scene.name, "preset": preset, "ep_preset": ep_mesh,
             "driver": "fmpy-master" if driver == "fmpy" else "direct",
             "H_s": scene.run.H, "t_end_s": t_end, "warmup_s": scene.run.warmup,
-            "mechanics": {k: scene.mechanics.as_dict()[k] for k in ("element", "solver")},
+            "mechanics": _configuration(scene),
             "patch": {"enabled": bool(scene.patch.patch_enabled), "center_z": float(scene.patch_spec().center_z),
                       "r_max": float(scene.patch_spec().r_max)},
             "lumen": scene.section("lumen").as_dict() if has_lumen(scene) else None,

@@ -164,6 +164,9 @@ class Scene:
             what = "patch.patch_enabled" if self.patch.patch_enabled else "ep.mechano_electric_feedback"
             raise SceneError(f"scene {self.name}: mechanics.model = 'axisymmetric' is the (r, z) model of a tube "
                              f"without a patch and without feedback: set {what} = false")
+        if self.mechanics.model == "axisymmetric" and run.fmu_ranks > 1:
+            raise SceneError(f"scene {self.name}: mechanics.model = 'axisymmetric' (the (r, z) section) runs on one "
+                             f"rank: set run.fmu_ranks = 1 (it is {run.fmu_ranks})")
         if run.mode == "ep_only" and bool(self.ep.mechano_electric_feedback):
             where = [self.origin(s, k) for s, k in (("run", "mode"), ("ep", "mechano_electric_feedback"))]
             where = ["scene file" if w == self.source else w or "default" for w in where]

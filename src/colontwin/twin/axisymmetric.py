@@ -1,5 +1,5 @@
 """The axisymmetric (r, z) mechanics as the twin's mechanics block component (``[mechanics] model =
-"axisymmetric"``, in process only): the interface of :class:`colontwin.twin.components.MechanicsComponent`
+"axisymmetric"``; in process and in ColonMechanics, one rank): the interface of :class:`colontwin.twin.components.MechanicsComponent`
 (:func:`colontwin.twin.components.mechanics_interface`), the solver :class:`colontwin.mechanics.axisymmetric.
 AxisymmetricSolver` on the section of the twin's tube.
 

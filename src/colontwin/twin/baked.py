@@ -110,9 +110,18 @@ def ep_component(comm=None, buffers: Mapping[str, np.ndarray] | None = None, *, 
 
 def mechanics_component(comm=None, buffers: Mapping[str, np.ndarray] | None = None, *, msh: str,
                         params: Mapping[str, Any], sensor_z, z_profile=None, lumen_load: bool = False):
-    """:class:`colontwin.twin.components.MechanicsComponent` on the mesh ``msh`` (ColonMechanics' factory)."""
+    """ColonMechanics' factory: :class:`colontwin.twin.components.MechanicsComponent` on the mesh ``msh``, or with
+    ``params['model'] = 'axisymmetric'`` :class:`colontwin.twin.axisymmetric.AxisymmetricMechanicsComponent` on the
+    (r, z) section of its tube (the same blocks at ``msh``'s nodes; one rank)."""
     from colontwin.twin.components import MechanicsComponent
 
-    return MechanicsComponent(load_geometry(msh, comm), dict(params), sensor_z=np.asarray(sensor_z, dtype=float),
-                              z_profile=None if z_profile is None else np.asarray(z_profile, dtype=float),
-                              lumen_load=bool(lumen_load), buffers=buffers)
+    kw = {"sensor_z": np.asarray(sensor_z, dtype=float), "lumen_load": bool(lumen_load), "buffers": buffers,
+          "z_profile": None if z_profile is None else np.asarray(z_profile, dtype=float)}
+    if dict(params).get("model", "full") == "axisymmetric":
+        from colontwin.twin.axisymmetric import AxisymmetricMechanicsComponent
+
+        if comm is not None and comm.size > 1:
+            raise ValueError("ColonMechanics with model = 'axisymmetric' runs on one rank (ranks = 1): the (r, z) "
+                             "section is serial")
+        return AxisymmetricMechanicsComponent(load_geometry(msh), dict(params), **kw)
+    return MechanicsComponent(load_geometry(msh, comm), dict(params), **kw)

@@ -201,8 +201,8 @@ class MechanicsComponent(MechanicsDelegate, BlockComponent):
         z_profile = np.zeros(0) if z_profile is None else np.asarray(z_profile, dtype=float)
         if lumen_load and not z_profile.size:
             raise ValueError("parameter 'lumen_load' needs the lumen stations 'z_profile'")
-        if params.get("model", "full") != "full":  # colontwin.twin.axisymmetric, in process only
-            raise ValueError(f"mechanics.model = {params['model']!r} runs in process only (--driver direct)")
+        if params.get("model", "full") != "full":  # the section: colontwin.twin.axisymmetric
+            raise ValueError(f"mechanics.model = {params['model']!r} is not the 3-D MechanicsComponent's")
         self.mech = MechanicsSolver.from_geometry(geometry, fibres, dict(params), lumen_load=bool(lumen_load))
         n = self.mech.V_us.dofmap.index_map.size_global
         self.z_profile, self.lumen_load = z_profile, bool(lumen_load)
