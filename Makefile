@@ -8,7 +8,7 @@ setup:
 	@bash tools/bootstrap.sh
 
 demo: setup
-	@$(PY) -m colontwin.cli run healthy --quick --set ep.mesh_preset=default --t-end 20 --H 0.8 --out $(OUT)
+	@$(PY) -m colontwin.cli run healthy --out $(OUT)
 
 test: setup
 	@$(PY) -m pytest -q $(PYTEST_ARGS)

@@ -33,7 +33,7 @@ def loop_seconds(summary: dict) -> float:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scene", default="healthy")
+    ap.add_argument("--scene", default="healthy_3d")
     ap.add_argument("--steps", type=int, default=10)
     ap.add_argument("--elements", default="P1P1,P2P1")
     ap.add_argument("--repeats", type=int, default=2)

@@ -51,7 +51,7 @@ def run_ep(preset: str, t_end: float, rerun: bool = False) -> dict:
     from colontwin.manometry import sensor_z
     from colontwin.twin.components import EPComponent
 
-    scene = scenes.load("healthy")
+    scene = scenes.load("healthy_3d")
     t0 = time.perf_counter()
     geo = build_preset(preset, patch=scene.patch_spec())
     t1 = time.perf_counter()
@@ -172,7 +172,7 @@ def mechanics_check(steps: int = 25, H: float = 0.4) -> list[dict]:
 
     rows = []
     for ep_mesh in ("same", "default", "same"):
-        scene = scenes.load("healthy", {"mechanics": {"element": "P1P1"}, "ep": {"mesh_preset": ep_mesh},
+        scene = scenes.load("healthy_3d", {"mechanics": {"element": "P1P1"}, "ep": {"mesh_preset": ep_mesh},
                                         "lumen": {"coupling": "off"}})
         steppers, _ = inprocess_components(scene, "quick")
         try:

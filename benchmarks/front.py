@@ -89,6 +89,14 @@ VARIANTS = [
     Variant("f-ax-H0.4", "fine", 0.4, {"mechanics": {"model": "axisymmetric"}},
             note="the axisymmetric (r, z) mechanics (n_r = 4) on the fine preset's EP (EP on fine: 8 s of 230 s in "
                  "the section reference's loop)"),
+    Variant("q-ax-H0.4-epf", "quick", 0.4, {"mechanics": {"model": "axisymmetric"}, "ep": {"mesh_preset": "fine"}},
+            note="the section (n_r = 4) with the EP on the fine mesh, exchanging at the quick mesh's nodes (u_s "
+                 "interpolated fine -> quick -> ring means at the section's nodes): `colontwin run healthy --quick`"),
+    Variant("d-ax-H0.4-epf", "default", 0.4, {"mechanics": {"model": "axisymmetric"}, "ep": {"mesh_preset": "fine"}},
+            note="the same exchanging at the default mesh's nodes: `colontwin run healthy`"),
+    Variant("f-ax-H0.2", "fine", 0.2, {"mechanics": {"model": "axisymmetric"}}, note="f-ax at H = 0.2 s (catheter)"),
+    Variant("f-ax-H0.1", "fine", 0.1, {"mechanics": {"model": "axisymmetric"}},
+            note="f-ax at H = dt = 0.1 s (catheter)"),
     Variant("q-P2-H0.4-paper", "quick", 0.4, {"mechanics": {"solver": "paper"}}, t_end=4.0,
             note="solver 'paper' (full Newton, fresh LU each iteration), first 4 s only: the speed ratio"),
 ]
@@ -135,7 +143,7 @@ def make_reference(run: Path, commit: str | None = None) -> None:
     """Store ``run`` (a finished healthy run) as the reference: Lame map, replayed catheter map, profile,
     provenance, and the time-refinement evidence of the catheter reading (the replay of every 2nd row)."""
     summary = json.loads((run / "summary.json").read_text())
-    if summary.get("status") != "completed" or summary.get("scene") != "healthy":
+    if summary.get("status") != "completed" or summary.get("scene") not in ("healthy", "healthy_3d"):
         raise SystemExit(f"{run}: not a completed healthy run ({summary.get('scene')}, {summary.get('status')})")
     REFERENCE.mkdir(parents=True, exist_ok=True)
     shutil.copy(run / "hrm_lame.csv", REFERENCE / "hrm_lame.csv")
@@ -180,7 +188,7 @@ def run_variant(v: Variant, rerun: bool) -> Path:
     done = out / "summary.json"
     if done.exists() and not rerun and json.loads(done.read_text()).get("status") == "completed":
         return out
-    scene = scenes.load("healthy", {**v.sets, "run": {"t_end": v.t_end, "H": v.H}})
+    scene = scenes.load("healthy_3d", {**v.sets, "run": {**v.sets.get("run", {}), "t_end": v.t_end, "H": v.H}})
     t0 = time.perf_counter()
     run_scene(scene, out, preset=v.preset, driver="direct", progress=False)
     log.info("%s: %.0f s", v.name, time.perf_counter() - t0)
@@ -239,12 +247,13 @@ READING = """**Reading the front** (`docs/figures/front_traces.png`: both readin
   and stall at the reference's own error. A converged catheter reference needs the wall motion at the EP step
   (H = dt = 0.1 s) on the reference mesh, or the wall's rate from the mechanics tangent (dA/dt = dA/du_s du_s/dt,
   one linear solve with the factorised Jacobian per step): not done.
-* *Targets.* No configuration is within 5 % of the reference in relative L2 for either reading; the issue's 5 %
-  target is not met and, for the catheter, not measurable with this reference. The cheapest configuration with the
+* *Targets (against this 3-D reference; superseded by the next table).* No configuration is within 5 % of this
+  reference in relative L2 for either reading; against the converged section reference (next table) the section
+  with the EP on fine at H = 0.1 s is within 5 % in both, and is the catalogue's `healthy` since. The cheapest configuration with the
   Lame peaks within 15 % is quick P2/P1 at H = 0.8 s (`make demo`); quick P1/P1 is 10x cheaper but its Lame peaks
   are 35 % off (its catheter reading, which needs the motion only, is as good as P2/P1's). The lowest Lame L2 error
-  is quick P2/P1 with the EP on the default mesh: 0.20 at H = 0.4 and at 0.8 s (q-P2-H0.8-epd is `make demo`'s
-  configuration since this front: `--set ep.mesh_preset=default`), at the quick P2/P1 cost plus < 0.4 % for the EP.
+  is quick P2/P1 with the EP on the default mesh: 0.20 at H = 0.4 and at 0.8 s (q-P2-H0.8-epd was `make demo`'s
+  configuration until the section front), at the quick P2/P1 cost plus < 0.4 % for the EP.
 * *The reference itself is not converged in the mechanics mesh.* The axisymmetric (r, z) model of the healthy tube
   (docs/model.md, mechanics; benchmarks/mech_axisymmetric.py), converged in its own mesh (n_r = 8 vs 16: 1.5 %),
   puts the 3-D default mesh's Lame reading 0.60 off in relative L2 on the same travelling wave with the same u_s
@@ -375,29 +384,7 @@ def report(rows: list[dict]) -> None:
     lines += [""] + notes + ["", READING, "", "![traces at mid-tube sensors](../figures/front_traces.png)", ""]
     (ROOT / "docs" / "benchmarks" / "front.md").write_text("\n".join(lines) + "\n")
     (OUT / "front.json").write_text(json.dumps(rows, indent=1))
-    write_expected(rows, prov)
     log.info("wrote docs/benchmarks/front.md and %s", fig)
-
-
-def write_expected(rows: list[dict], prov: dict) -> None:
-    """The compact front that runs quote as their expected error (``colontwin.coupling.expected``): the variants
-    over the full window, one row each (preset, element, H, errors of both readings, cost)."""
-    from colontwin.coupling.expected import FRONT
-
-    table = {"scene": "healthy", "window_s": [T_SKIP, T_END],
-             "reference": f"benchmarks/reference/healthy ({prov['preset']}, {prov['element']}, H = {prov['H_s']:g} s, "
-                          f"commit {prov['commit'][:10]})",
-             "rows": [{"name": r["name"], "preset": r["preset"],
-                       "element": r["sets"].get("mechanics", {}).get("element", "P2P1"), "H": r["H"],
-                       "ep_preset": r["sets"].get("ep", {}).get("mesh_preset", r["preset"]),
-                       "lame_rel_l2": round(r["lame"]["rel_l2"], 4), "lame_peak": round(r["lame"]["peak"], 4),
-                       "catheter_rel_l2": round(r["catheter"]["rel_l2"], 4),
-                       "catheter_peak": round(r["catheter"]["peak"], 4), "wall_s_per_sim_s": round(r["cost"], 2)}
-                      for r in sorted(rows, key=lambda r: r["cost"])
-                      if r["t_end"] >= T_END and set(r["sets"]) <= {"mechanics", "ep"}
-                      and set(r["sets"].get("mechanics", {})) <= {"element"}
-                      and set(r["sets"].get("ep", {})) <= {"mesh_preset"}]}
-    FRONT.write_text(json.dumps(table, indent=1) + "\n")
 
 
 def main() -> int:

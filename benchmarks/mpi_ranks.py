@@ -41,7 +41,7 @@ def _csv(path: Path) -> np.ndarray:
 def run(preset: str, ranks: int, steps: int, out: Path, yield_: bool = False) -> dict:
     """One run as a subprocess (``yield_``: MPICH's waiting ranks yield the core, MPIR_CVAR_ENABLE_HEAVY_YIELD=1);
     its summary plus the wall time and readings."""
-    cmd = [sys.executable, "-m", "colontwin.cli", "run", "healthy", "--preset", preset, "--driver", "direct",
+    cmd = [sys.executable, "-m", "colontwin.cli", "run", "healthy_3d", "--preset", preset, "--driver", "direct",
            "--t-end", str(steps * H), "--H", str(H), "--set", "run.checkpoint_every=0", "--out", str(out), "-q"]
     if ranks > 1:
         cmd = [str(BIN / "mpiexec"), "-n", str(ranks), *cmd]

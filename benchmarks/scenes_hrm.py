@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-DEFAULT = ("healthy,stiff_patch,stiff_patch_r2,soft_patch,soft_patch_r2,conductivity,contractility,non_cellularized,"
+DEFAULT = ("healthy_3d,stiff_patch,stiff_patch_r2,soft_patch,soft_patch_r2,conductivity,contractility,non_cellularized,"
            "combined")
 
 
@@ -61,14 +61,14 @@ def main() -> int:
         """The healthy map on the same mesh (same patch shape, patch disabled): label and (t, z, p)."""
         spec = scene.patch_spec()
         shape = {k: getattr(spec, k) for k in shape_keys}
-        base = scenes.load("healthy").patch_spec()
+        base = scenes.load("healthy_3d").patch_spec()
         label = "healthy" if all(getattr(base, k) == v for k, v in shape.items()) else (
             "healthy_" + "_".join(f"{k}{v:g}" for k, v in shape.items() if getattr(base, k) != v))
         if label not in refs:
             if label in maps:
                 refs[label] = maps[label]
             else:
-                h = scenes.load("healthy", {"geometry": shape, "run": {"t_end": args.t_end, "H": args.H}})
+                h = scenes.load("healthy_3d", {"geometry": shape, "run": {"t_end": args.t_end, "H": args.H}})
                 _, wall, t, z, p = run_or_load(label, h)
                 print(f"[scenes] reference {label}: {wall:.0f} s", flush=True)
                 refs[label] = (t, z, p)
@@ -78,7 +78,7 @@ def main() -> int:
         scene = scenes.load(name, {"run": {"t_end": args.t_end, "H": args.H}})
         s, wall, t, z, p = run_or_load(name, scene)
         maps[name] = (t, z, p)
-        if name == "healthy":
+        if name == "healthy_3d":  # the healthy tube on the patch scenes' 3-D mesh
             refs["healthy"] = maps[name]
         c = scene.patch_spec().center_z
         near = np.abs(z - c) <= scene.patch_spec().r_max + 1.0

@@ -4,7 +4,7 @@ what happened.
     .venv/bin/python benchmarks/stress.py               # every row, writes docs/benchmarks/stress.md
     .venv/bin/python benchmarks/stress.py --only H,p0   # some groups (no doc written)
 
-Rows are data (:data:`ROWS`): a short quick run of the healthy scene (``colontwin run healthy --quick --warmup 16
+Rows are data (:data:`ROWS`): a short quick run of the healthy scene (``colontwin run healthy_3d --quick --warmup 16
 --set mechanics.element=P1P1 ...`` in a subprocess, with a timeout), an fmpy host in a subprocess feeding one FMU a
 bad input block, a run on FMUs with a missing or corrupt mesh resource, or a resume from a corrupt checkpoint. Each
 row records its outcome
@@ -50,7 +50,7 @@ log = logging.getLogger("stress")
 
 @dataclass(frozen=True)
 class Row:
-    """One stress case. ``kind``: 'run' (``colontwin run healthy`` + BASE + ``args``), 'host' (an fmpy host feeding
+    """One stress case. ``kind``: 'run' (``colontwin run healthy_3d`` + BASE + ``args``), 'host' (an fmpy host feeding
     one FMU a bad block: ``args`` = (FMU, block, what)), 'mesh' (a run on FMUs whose ``args[0]`` has its mesh
     ``args[1]`` = 'missing' or 'corrupt') or 'resume' (``args[0]`` = 'last' or 'all' checkpoints corrupt).
     ``expect``: the acceptable outcomes; ``message``: a regex the error (or the FMU's last_error) must match."""
@@ -245,11 +245,11 @@ def run_row(row: Row, root: Path, fmus: dict | None = None) -> dict:
     res = {"key": row.key, "group": row.group, "setting": row.setting, "defects": [], "message": ""}
     t0 = time.perf_counter()
     if row.kind == "run":
-        rc, _, err, _ = cli(["run", "healthy", *BASE, "--out", str(out), *row.args], row.timeout)
+        rc, _, err, _ = cli(["run", "healthy_3d", *BASE, "--out", str(out), *row.args], row.timeout)
         _classify_run(rc, err, out, row, res)
     elif row.kind == "mesh":
         fmu_dir = _broken_fmus(fmus or built_fmus(), out / "fmus", *row.args)
-        rc, _, err, _ = cli(["run", "healthy", *BASE, "--out", str(out / "run"), "--t-end", "0.8"], row.timeout,
+        rc, _, err, _ = cli(["run", "healthy_3d", *BASE, "--out", str(out / "run"), "--t-end", "0.8"], row.timeout,
                             env={"COLONTWIN_FMUS": str(fmu_dir)})
         _classify_run(rc, err, out / "run", row, res)
     elif row.kind == "resume":
@@ -270,7 +270,7 @@ def _resume_row(row: Row, out: Path, res: dict) -> None:
     """A run with a checkpoint every step (2 steps; 1 when every checkpoint is damaged), its newest (or every)
     checkpoint cut in half, then ``--resume``."""
     steps = 1 if row.args[0] == "all" else 2
-    rc, _, err, _ = cli(["run", "healthy", *BASE, "--out", str(out), "--t-end", f"{0.4 * steps:g}", "--set",
+    rc, _, err, _ = cli(["run", "healthy_3d", *BASE, "--out", str(out), "--t-end", f"{0.4 * steps:g}", "--set",
                          "run.checkpoint_every=1"], row.timeout)
     ckpts = sorted((out / "checkpoints").glob("step_*.ckpt"))
     if rc != 0 or len(ckpts) != steps:
@@ -302,7 +302,7 @@ def built_fmus() -> dict[str, Path]:
     from colontwin.paths import repo_fmus_dir
     from colontwin.twin.specs import ensure_fmus
 
-    return ensure_fmus(scenes.load("healthy"), "quick", repo_fmus_dir())
+    return ensure_fmus(scenes.load("healthy_3d"), "quick", repo_fmus_dir())
 
 
 def _broken_fmus(fmus: dict, folder: Path, name: str, how: str) -> Path:
@@ -468,7 +468,7 @@ def write_doc(results: list[dict], total_s: float) -> None:
     head = f"""# Stress table of the coupled loop
 
 `benchmarks/stress.py` (issue 13): each row pushes one input to or past its limit on a short quick run of the
-healthy scene (`colontwin run healthy --quick --warmup 16 --set mechanics.element=P1P1` plus the row's settings, in a
+healthy scene (`colontwin run healthy_3d --quick --warmup 16 --set mechanics.element=P1P1` plus the row's settings, in a
 subprocess with a timeout), or feeds one FMU a bad input block through an fmpy host (a subprocess), or runs on FMUs
 with a broken mesh resource, or resumes from damaged checkpoints. Outcome: *completed*; *recovered* (the mechanics'
 own step cutting and/or the loop's rollback with H/2; counts from the run's log and summary); *error* (exit 2, one

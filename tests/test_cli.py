@@ -56,7 +56,7 @@ def _file_message(tmp_path, toml_text):
     ("geometry.r_max=0", "[geometry]\nr_max = 0\n", "r_max"),
 ])
 def test_set_rejects_bad_keys_and_values_like_a_scene_file(calls, capsys, tmp_path, setting, toml_text, key):
-    assert cli.main(["run", "healthy", "--set", setting]) == 2
+    assert cli.main(["run", "healthy_3d", "--set", setting]) == 2
     lines = _err_lines(capsys)
     assert len(lines) == 1, lines
     assert lines[0] == f"colontwin: error: --set {setting}: {_file_message(tmp_path, toml_text)}"
@@ -66,7 +66,7 @@ def test_set_rejects_bad_keys_and_values_like_a_scene_file(calls, capsys, tmp_pa
 
 def test_set_values_reach_the_scene(calls, capsys, tmp_path):
     out = tmp_path / "o"
-    argv = ["run", "healthy", "--quick", "--driver", "direct", "--out", str(out),
+    argv = ["run", "healthy_3d", "--quick", "--driver", "direct", "--out", str(out),
             "--set", "mechanics.p0=0.5", "--set", "ep.mass_lumping=true", "--set", "mechanics.activation=literal",
             "--set", 'mechanics.element="P1P1"', "--set", "patch.mu_patch=5", "--set", "geometry.r_max=2",
             "--t-end", "1.2", "--warmup", "16", "--H", "0.4"]
@@ -84,20 +84,20 @@ def test_set_values_reach_the_scene(calls, capsys, tmp_path):
     assert kw == {"preset": "quick", "driver": "direct", "t_end": 1.2, "progress": True, "log": False,
                   "fields": False, "fmu_dir": repo_fmus_dir()}
     stdout = capsys.readouterr().out
-    assert stdout.startswith("healthy: 3 steps to t = 1.2 s") and str(out) in stdout
+    assert stdout.startswith("healthy_3d: 3 steps to t = 1.2 s") and str(out) in stdout
 
 
 def test_shorthands_and_set_in_order_last_wins(calls):
-    assert cli.main(["run", "healthy", "--t-end", "4", "--set", "run.t_end=8", "--no-progress"]) == 0
+    assert cli.main(["run", "healthy_3d", "--t-end", "4", "--set", "run.t_end=8", "--no-progress"]) == 0
     assert calls[-1][0][0].run.t_end == 8.0
     assert calls[-1][1]["progress"] is False
-    assert cli.main(["run", "healthy", "--set", "run.t_end=8", "--t-end", "4"]) == 0
+    assert cli.main(["run", "healthy_3d", "--set", "run.t_end=8", "--t-end", "4"]) == 0
     assert calls[-1][0][0].run.t_end == 4.0
 
 
 def test_quoted_and_bare_strings_are_the_same(calls):
     for value in ("literal", '"literal"', "'literal'"):
-        assert cli.main(["run", "healthy", "--set", f"mechanics.activation={value}"]) == 0
+        assert cli.main(["run", "healthy_3d", "--set", f"mechanics.activation={value}"]) == 0
         assert calls[-1][0][0].mechanics.activation == "literal"
 
 
@@ -111,7 +111,7 @@ def test_quoted_and_bare_strings_are_the_same(calls):
     (["--set", "mechanics.p0=true"], ["'p0'", "must be a number"]),
 ])
 def test_run_settings_fail_before_run_scene(calls, capsys, argv, words):
-    assert cli.main(["run", "healthy", *argv]) == 2
+    assert cli.main(["run", "healthy_3d", *argv]) == 2
     lines = _err_lines(capsys)
     assert len(lines) == 1 and lines[0].startswith("colontwin: error: "), lines
     for w in words:
@@ -120,20 +120,20 @@ def test_run_settings_fail_before_run_scene(calls, capsys, argv, words):
 
 
 def test_halving_below_dt_is_a_warning_and_quiet_keeps_only_warnings(calls, capsys):
-    assert cli.main(["run", "healthy", "--H", "0.2"]) == 0
+    assert cli.main(["run", "healthy_3d", "--H", "0.2"]) == 0
     err = capsys.readouterr().err.splitlines()
-    assert err[0].startswith("colontwin: warning: scene healthy: H / 2**max_halvings = 0.2 / 2**2 = 0.05 s")
-    assert err[1].startswith("colontwin: healthy: preset default, driver fmpy, 60 s coupled (H = 0.2 s)")
-    assert cli.main(["-q", "run", "healthy", "--H", "0.2"]) == 0
+    assert err[0].startswith("colontwin: warning: scene healthy_3d: H / 2**max_halvings = 0.2 / 2**2 = 0.05 s")
+    assert err[1].startswith("colontwin: healthy_3d: preset default, driver fmpy, 60 s coupled (H = 0.2 s)")
+    assert cli.main(["-q", "run", "healthy_3d", "--H", "0.2"]) == 0
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 1 and err[0].startswith("colontwin: warning: ")
-    assert cli.main(["run", "healthy", "--H", "0.8", "-q"]) == 0
+    assert cli.main(["run", "healthy_3d", "--H", "0.8", "-q"]) == 0
     assert capsys.readouterr().err == ""
     assert calls[-1][1]["progress"] is False  # -q: no progress bar either
 
 
 def test_verbose_logs_each_override(calls, capsys):
-    assert cli.main(["run", "healthy", "-v", "--set", "ep.dt=0.05"]) == 0
+    assert cli.main(["run", "healthy_3d", "-v", "--set", "ep.dt=0.05"]) == 0
     assert "colontwin: --set ep.dt=0.05: ep.dt = 0.05" in capsys.readouterr().err
 
 
@@ -146,17 +146,17 @@ def test_missing_scene_and_bad_out(calls, capsys, tmp_path):
     assert line.startswith("colontwin: error: no scene 'helthy' (did you mean 'healthy'?)")
     f = tmp_path / "file"
     f.write_text("")
-    assert cli.main(["run", "healthy", "--out", str(f)]) == 2
+    assert cli.main(["run", "healthy_3d", "--out", str(f)]) == 2
     assert "is not a folder" in capsys.readouterr().err
     assert calls == []
 
 
 def test_debug_shows_the_traceback(calls, capsys):
-    assert cli.main(["run", "healthy", "--set", "ep.D_sss=1", "--debug"]) == 2
+    assert cli.main(["run", "healthy_3d", "--set", "ep.D_sss=1", "--debug"]) == 2
     err = capsys.readouterr().err
     assert "Traceback (most recent call last)" in err and "SceneError" in err
     assert err.splitlines()[-1].startswith("colontwin: error: --set ep.D_sss=1: unknown key 'D_sss'")
-    assert cli.main(["--debug", "run", "healthy", "--set", "ep.D_sss=1"]) == 2
+    assert cli.main(["--debug", "run", "healthy_3d", "--set", "ep.D_sss=1"]) == 2
     assert "Traceback" in capsys.readouterr().err
 
 
@@ -169,12 +169,12 @@ def test_a_failing_run_exits_1(monkeypatch, capsys, tmp_path):
         raise RuntimeError("step at t = 0.8 s failed after 2 halvings of H: Newton diverged")
 
     monkeypatch.setattr(coupling, "run_scene", stub)
-    assert cli.main(["run", "healthy", "--out", str(out)]) == 1
+    assert cli.main(["run", "healthy_3d", "--out", str(out)]) == 1
     *info, line = _err_lines(capsys)
-    assert len(info) == 1 and info[0].startswith("colontwin: healthy: preset default")  # the INFO line
+    assert len(info) == 1 and info[0].startswith("colontwin: healthy_3d: preset default")  # the INFO line
     assert line == (f"colontwin: run failed: step at t = 0.8 s failed after 2 halvings of H: Newton diverged; "
                     f"outputs so far in {out}/")
-    assert cli.main(["run", "healthy", "--out", str(out), "--debug"]) == 1
+    assert cli.main(["run", "healthy_3d", "--out", str(out), "--debug"]) == 1
     err = capsys.readouterr().err
     assert "Traceback" in err and "Newton diverged" in err and err.splitlines()[-1].startswith("colontwin: run failed")
 
@@ -182,7 +182,7 @@ def test_a_failing_run_exits_1(monkeypatch, capsys, tmp_path):
         raise KeyError("ColonEP")
 
     monkeypatch.setattr(coupling, "run_scene", early)
-    assert cli.main(["-q", "run", "healthy", "--out", str(tmp_path / "none")]) == 1
+    assert cli.main(["-q", "run", "healthy_3d", "--out", str(tmp_path / "none")]) == 1
     assert _err_lines(capsys) == [f"colontwin: run failed: KeyError: 'ColonEP'; no outputs written in {tmp_path}/none/"]
 
 
@@ -191,7 +191,7 @@ def test_ctrl_c_during_a_run_exits_130(monkeypatch, capsys, tmp_path):
         raise KeyboardInterrupt
 
     monkeypatch.setattr(coupling, "run_scene", stub)
-    assert cli.main(["-q", "run", "healthy", "--out", str(tmp_path / "x")]) == 130
+    assert cli.main(["-q", "run", "healthy_3d", "--out", str(tmp_path / "x")]) == 130
     assert _err_lines(capsys) == [f"colontwin: interrupted: no outputs written in {tmp_path}/x/"]
 
 
@@ -218,12 +218,12 @@ def test_scenes_lists_and_shows_the_resolved_scene(capsys, tmp_path):
 def test_a_new_parameter_group_is_a_section(monkeypatch, calls, capsys):
     monkeypatch.setitem(parameters.GROUPS, "lumen", {"p_lumen": Param("p_lumen", 0.0, "kPa", "luminal pressure",
                                                                       lo=0)})
-    assert cli.main(["run", "healthy", "--set", "lumen.p_lumen=1.5"]) == 0
+    assert cli.main(["run", "healthy_3d", "--set", "lumen.p_lumen=1.5"]) == 0
     scene = calls[-1][0][0]
     assert scene.section("lumen").p_lumen == scene.lumen.p_lumen == 1.5
-    assert cli.main(["run", "healthy", "--set", "lumen.p_lumen=-1"]) == 2
+    assert cli.main(["run", "healthy_3d", "--set", "lumen.p_lumen=-1"]) == 2
     assert "'p_lumen'" in capsys.readouterr().err
-    assert cli.main(["scenes", "healthy"]) == 0
+    assert cli.main(["scenes", "healthy_3d"]) == 0
     assert "\n[lumen]\np_lumen = 0.0  # kPa; luminal pressure\n" in capsys.readouterr().out
 
 
@@ -234,11 +234,25 @@ def _cli(*argv):
 
 
 def test_subprocess_exit_status_and_one_line():
-    r = _cli("run", "healthy", "--set", "run.H=0.25")
+    r = _cli("run", "healthy_3d", "--set", "run.H=0.25")
     assert r.returncode == 2 and r.stdout == ""
-    assert r.stderr.splitlines() == [r.stderr.strip()] and r.stderr.startswith("colontwin: error: scene healthy: ")
+    assert r.stderr.splitlines() == [r.stderr.strip()] and r.stderr.startswith("colontwin: error: scene healthy_3d: ")
     assert "Traceback" not in r.stderr
-    r = _cli("run", "healthy", "--set", "ep.D_sss=1", "--debug")
+    r = _cli("run", "healthy_3d", "--set", "ep.D_sss=1", "--debug")
     assert r.returncode == 2 and "Traceback" in r.stderr
-    r = _cli("run", "healthy", "--preset", "huge")  # argparse's own usage error: exit 2 as well
+    r = _cli("run", "healthy_3d", "--preset", "huge")  # argparse's own usage error: exit 2 as well
     assert r.returncode == 2 and "invalid choice" in r.stderr
+
+
+def test_healthy_runs_the_fronts_default_on_the_eps_mesh(calls, capsys):
+    """`colontwin run healthy`, with or without --quick: the section mechanics with the EP on the fine mesh, the run's
+    3-D mesh the EP's (said in one line); `--set ep.mesh_preset=same` gives --quick back its meaning."""
+    for argv in (["run", "healthy"], ["run", "healthy", "--quick"]):
+        assert cli.main(argv) == 0
+        err = _err_lines(capsys)
+        assert calls[-1][1]["preset"] == "fine", argv
+        assert any("has no 3-D mesh of its own: the run's 3-D mesh is the EP's, ep.mesh_preset = 'fine'" in e
+                   for e in err), err
+        assert err[-1].startswith("colontwin: healthy: preset fine, driver fmpy, 60 s coupled (H = 0.1 s)")
+    assert cli.main(["run", "healthy", "--quick", "--set", "ep.mesh_preset=same"]) == 0
+    assert calls[-1][1]["preset"] == "quick"

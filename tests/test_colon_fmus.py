@@ -38,7 +38,7 @@ U_UNIFORM = 0.8  # > V_th = 0.5
 
 
 def _scene(model: str = "full", **run):
-    return scenes.load("healthy", {"mechanics": {**MECH, "model": model}, "run": {"warmup": WARMUP, **run}})
+    return scenes.load("healthy_3d", {"mechanics": {**MECH, "model": model}, "run": {"warmup": WARMUP, **run}})
 
 
 @pytest.fixture(scope="module")
@@ -46,7 +46,7 @@ def fmus(tmp_path_factory) -> dict[str, Path]:
     from colontwin.paths import repo_fmus_dir
     from colontwin.twin.specs import ensure_fmus
 
-    return ensure_fmus(scenes.load("healthy"), "quick", tmp_path_factory.mktemp("colon_fmus"), repo_fmus_dir())
+    return ensure_fmus(scenes.load("healthy_3d"), "quick", tmp_path_factory.mktemp("colon_fmus"), repo_fmus_dir())
 
 
 @pytest.fixture(scope="module")
@@ -80,7 +80,7 @@ def _ep_api(geometry, n_steps: int, every: int, mef: bool, warmup: float = 0.0) 
     from colontwin.manometry import sensor_z
     from colontwin.sampling import PointSampler, ring_points
 
-    scene = scenes.load("healthy")
+    scene = scenes.load("healthy_3d")
     ep = EPSolver.from_geometry(geometry, {**scene.ep.as_dict(), "mechano_electric_feedback": mef},
                                 patch_enabled=scene.patch.patch_enabled)
     perm = np.asarray(input_node_order(ep.V))[: ep.n_nodes]
@@ -241,7 +241,7 @@ def test_mechanics_fmu_axisymmetric_is_the_section_component(fmus, geometry, wav
     from colontwin.manometry import sensor_z
     from colontwin.twin.axisymmetric import AxisymmetricMechanicsComponent
 
-    scene = scenes.load("healthy", {"mechanics": {**MECH, "model": "axisymmetric"}})
+    scene = scenes.load("healthy_3d", {"mechanics": {**MECH, "model": "axisymmetric"}})
     params = scene.mechanics_params()
     comp = AxisymmetricMechanicsComponent(geometry, params, sensor_z=sensor_z(geometry.length),
                                           z_profile=cell_centres(geometry.length, scene.section("lumen").n_profile))
@@ -279,7 +279,7 @@ def test_both_fmus_validate_and_declare_the_interface(fmus, geometry):
     from colontwin.manometry import sensor_z
 
     n = geometry.mesh.topology.index_map(0).size_local
-    M = scenes.load("healthy").section("lumen").n_profile
+    M = scenes.load("healthy_3d").section("lumen").n_profile
     expect = {"ColonEP": {"u_s": ("output", n), "u_s_sensor": ("output", 36), "u_i_sensor": ("output", 36),
                           "displacement": ("input", 3 * n)},
               "ColonMechanics": {"u_s": ("input", n), "displacement": ("output", 3 * n),
@@ -288,6 +288,9 @@ def test_both_fmus_validate_and_declare_the_interface(fmus, geometry):
               "ColonLumen": {"r_profile": ("input", M), "p_profile": ("output", M), "p_sensor": ("output", 36),
                              "flow": ("output", M)}}
     assert set(fmus) == set(expect)  # the catalogue's healthy scene has a lumen: three FMUs
+    with zipfile.ZipFile(fmus["ColonLumen"]) as z:  # the 1-D lumen carries the tube's dimensions, not the mesh
+        names = set(z.namelist())
+        assert "resources/colon.json" in names and "resources/colon.msh" not in names
     for name, path in fmus.items():
         assert validate(path) == [], name
         md = read_model_description(str(path))

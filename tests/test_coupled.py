@@ -19,7 +19,7 @@ def fmus(tmp_path_factory):
     from colontwin.paths import repo_fmus_dir
     from colontwin.twin.specs import ensure_fmus
 
-    return ensure_fmus(scenes.load("healthy"), "quick", tmp_path_factory.mktemp("fmus"), repo_fmus_dir())
+    return ensure_fmus(scenes.load("healthy_3d"), "quick", tmp_path_factory.mktemp("fmus"), repo_fmus_dir())
 
 
 def _read(path):
@@ -28,7 +28,7 @@ def _read(path):
 
 
 def test_master_matches_direct_loop(fmus, tmp_path):
-    scene = scenes.load("healthy", OVERRIDES)
+    scene = scenes.load("healthy_3d", OVERRIDES)
     s_direct = run_scene(scene, tmp_path / "direct", driver="direct", progress=False)
     s_master = run_scene(scene, tmp_path / "master", fmus=fmus, progress=False, fields=True)
     t_d, p_d = _read(tmp_path / "direct" / "hrm.csv")
@@ -54,7 +54,7 @@ def test_master_matches_direct_loop(fmus, tmp_path):
 def test_master_matches_direct_loop_with_the_section(fmus, tmp_path):
     """mechanics.model = 'axisymmetric' under the fmpy master (ColonMechanics' parameter, the same FMUs) equals the
     in-process loop, and the summary names the configuration."""
-    scene = scenes.load("healthy", {**OVERRIDES, "mechanics": {"model": "axisymmetric"}})
+    scene = scenes.load("healthy_3d", {**OVERRIDES, "mechanics": {"model": "axisymmetric"}})
     runs = {d: run_scene(scene, tmp_path / d, driver=d, progress=False, fmus=fmus) for d in ("direct", "fmpy")}
     for name in ("hrm.csv", "hrm_lame.csv"):
         _, p_d = _read(tmp_path / "direct" / name)
@@ -66,7 +66,7 @@ def test_master_matches_direct_loop_with_the_section(fmus, tmp_path):
 
 
 def test_failed_step_is_rolled_back_and_reported(fmus, tmp_path):
-    scene = scenes.load("healthy", {**OVERRIDES, "mechanics": {"element": "P1P1", "p0": -1e4}})
+    scene = scenes.load("healthy_3d", {**OVERRIDES, "mechanics": {"element": "P1P1", "p0": -1e4}})
     with pytest.raises(CouplingError, match="halvings") as info:
         run_scene(scene, tmp_path / "fail", fmus=fmus, progress=False)
     assert "DIVERGED" in str(info.value) or "INCOMPRESSIBILITY" in str(info.value) or "INVERTED" in str(info.value)

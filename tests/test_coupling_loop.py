@@ -132,3 +132,15 @@ def test_links_must_name_known_components():
     with pytest.raises(ValueError, match="unknown component 'z'"):
         CoupledLoop([ComponentStepper("a", Ramp())], [Link("a", "x", "z", "x_in")])
     assert issubclass(StepFailed, RuntimeError)
+
+
+def test_map_colour_scale_leaves_out_the_start_up_row():
+    """hrm.png's colour scale is the map's range without its first row (the first step's start-up transient)."""
+    import numpy as np
+
+    from colontwin.coupling.recorder import colour_scale
+
+    p = np.array([[5.0, -3.0], [0.2, 0.1], [0.4, -0.05]])
+    assert colour_scale(p) == {"vmin": -0.05, "vmax": 0.4}
+    assert colour_scale(p[:2]) == {"vmin": -3.0, "vmax": 5.0}  # too short to leave a row out
+    assert colour_scale(np.zeros((4, 2))) == {"vmin": 0.0, "vmax": 1e-3}

@@ -81,8 +81,8 @@ def test_ep_only_resume_is_bit_for_bit(tmp_path):
 
 
 def test_mode_is_validated():
-    assert scenes.load("entrainment").run.mode == "ep_only" and scenes.load("healthy").run.mode == "coupled"
+    assert scenes.load("entrainment").run.mode == "ep_only" and scenes.load("healthy_3d").run.mode == "coupled"
     with pytest.raises(scenes.SceneError, match="must be one of"):
-        scenes.load("healthy", {"run": {"mode": "ep"}})
+        scenes.load("healthy_3d", {"run": {"mode": "ep"}})
     with pytest.raises(scenes.SceneError, match="mechano_electric_feedback = true"):
         scenes.load("entrainment", {"ep": {"mechano_electric_feedback": True}})

@@ -28,7 +28,7 @@ from colontwin.twin.transfer import NodeTransfer, node_coordinates, p1_nodes
 
 @pytest.fixture(scope="module")
 def geometries():
-    scene = scenes.load("healthy")
+    scene = scenes.load("healthy_3d")
     return {name: build_preset(name, patch=scene.patch_spec()) for name in ("quick", "default")}
 
 
@@ -99,14 +99,14 @@ def test_the_key_chooses_the_ep_mesh_and_the_unsupported_paths_refuse_it():
     from colontwin.parameters import EP
 
     assert set(EP["mesh_preset"].choices) == {"same", *PRESETS}  # the table names the geometry presets
-    assert ep_preset(scenes.load("healthy"), "quick") is None  # default 'same'
-    scene = scenes.load("healthy", {"ep": {"mesh_preset": "default"}})
+    assert ep_preset(scenes.load("healthy_3d"), "quick") is None  # default 'same'
+    scene = scenes.load("healthy_3d", {"ep": {"mesh_preset": "default"}})
     assert ep_preset(scene, "default") is None and ep_preset(scene, "quick") == "default"
-    only = scenes.load("healthy", {"ep": {"mesh_preset": "default"}, "run": {"mode": "ep_only"}})
+    only = scenes.load("healthy_3d", {"ep": {"mesh_preset": "default"}, "run": {"mode": "ep_only"}})
     with pytest.raises(SceneError, match="EP-only run has no mechanics mesh; run it with --preset default"):
         ep_preset(only, "quick")
     with pytest.raises(SceneError, match="mesh_preset"):
-        scenes.load("healthy", {"ep": {"mesh_preset": "finest"}})
+        scenes.load("healthy_3d", {"ep": {"mesh_preset": "finest"}})
 
 
 def test_the_fmi_master_runs_colonep_on_its_own_mesh_as_the_direct_loop_does(tmp_path):
@@ -118,7 +118,7 @@ def test_the_fmi_master_runs_colonep_on_its_own_mesh_as_the_direct_loop_does(tmp
     from colontwin.paths import repo_fmus_dir
     from colontwin.twin.specs import ensure_fmus
 
-    scene = scenes.load("healthy", {"run": {"t_end": 0.8, "H": 0.4, "warmup": 16.0},
+    scene = scenes.load("healthy_3d", {"run": {"t_end": 0.8, "H": 0.4, "warmup": 16.0},
                                     "mechanics": {"element": "P1P1"}, "ep": {"mesh_preset": "default"}})
     fmus = ensure_fmus(scene, "quick", tmp_path / "fmus", repo_fmus_dir())
     assert "resources/ep_colon.msh" in zipfile.ZipFile(fmus["ColonEP"]).namelist()
@@ -138,7 +138,7 @@ def test_coupled_run_with_the_ep_on_a_finer_mesh(tmp_path):
 
     overrides = {"run": {"t_end": 0.8, "H": 0.4, "warmup": 16.0}, "mechanics": {"element": "P1P1"},
                  "ep": {"mesh_preset": "default"}}
-    scene = scenes.load("healthy", overrides)
+    scene = scenes.load("healthy_3d", overrides)
     summary = run_scene(scene, tmp_path / "run", "quick", driver="direct", progress=False)
     assert summary["status"] == "completed" and summary["rows"] == 2
     assert summary["ep_preset"] == "default" and summary["preset"] == "quick"
@@ -167,7 +167,7 @@ def test_feedback_moves_the_displacement_to_the_ep_nodes(geometries):
     from colontwin.manometry import sensor_z
     from colontwin.twin.transfer import TransferredEP
 
-    params = scenes.load("healthy", {"ep": {"mechano_electric_feedback": True}}).ep.as_dict()
+    params = scenes.load("healthy_3d", {"ep": {"mechano_electric_feedback": True}}).ep.as_dict()
     comp = TransferredEP(geometries["default"], geometries["quick"], params, patch_enabled=False, warmup=0.0,
                          sensor_z=sensor_z(50.0))
     try:
@@ -190,10 +190,11 @@ def test_expected_error_tells_the_ep_mesh_apart():
 
     row = {"name": "q", "preset": "quick", "element": "P2P1", "H": 0.4, "lame_rel_l2": 0.8, "lame_peak": 0.1,
            "catheter_rel_l2": 0.4, "catheter_peak": 0.2}
-    front = {"scene": "healthy", "reference": "ref", "rows": [row, {**row, "name": "q-epd", "ep_preset": "default",
+    front = {"scene": "healthy_3d", "reference": "ref", "rows": [row, {**row, "name": "q-epd", "ep_preset": "default",
                                                                     "lame_rel_l2": 0.3}]}
-    assert expected_error("quick", "P2P1", 0.4, front=front)["variant"] == "q"
-    got = expected_error("quick", "P2P1", 0.4, front=front, ep_preset="default")
+    run = {"preset": "quick", "element": "P2P1", "H": 0.4}
+    assert expected_error(run, front=front)["variant"] == "q"
+    got = expected_error({**run, "ep_preset": "default"}, front=front)
     assert got["variant"] == "q-epd" and got["lame_rel_l2"] == 0.3
-    miss = expected_error("quick", "P2P1", 0.4, front={**front, "rows": [row]}, ep_preset="fine")
-    assert miss["variant"] is None and "EP on fine" in miss["note"]
+    miss = expected_error({**run, "ep_preset": "fine"}, front={**front, "rows": [row]})
+    assert miss["variant"] is None and "ep_preset = fine" in miss["note"]

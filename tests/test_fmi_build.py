@@ -137,3 +137,27 @@ def test_fast_validation_agrees_with_fmpy(toy_fmu, tmp_path):
     for fmu in (bad_name, bad_structure):
         fast, full = validate(fmu), validate_fmu(str(fmu))
         assert fast and sorted(fast) == sorted(full)
+
+
+def test_model_description_is_parsed_once_per_content(tmp_path, monkeypatch):
+    """fmi.ssp.model_description parses an FMU's modelDescription.xml once per content: a copy of the same FMU (the
+    SSP package's unpacked copy) is not parsed again, another content is."""
+    import fmpy
+
+    from colontwin.fmi import ssp
+
+    calls = []
+    monkeypatch.setattr(fmpy, "read_model_description", lambda path, **kw: calls.append(path) or object())
+    monkeypatch.setattr(ssp, "_DESCRIPTIONS", type(ssp._DESCRIPTIONS)())
+
+    def fmu(name, text):
+        path = tmp_path / name
+        with zipfile.ZipFile(path, "w") as z:
+            z.writestr("modelDescription.xml", text)
+        return path
+
+    a, a_copy, b = fmu("a.fmu", "<fmiModelDescription/>"), fmu("copy.fmu", "<fmiModelDescription/>"), fmu(
+        "b.fmu", "<fmiModelDescription guid='x'/>")
+    first = ssp.model_description(a)
+    assert ssp.model_description(a_copy) is first and len(calls) == 1
+    assert ssp.model_description(b) is not first and len(calls) == 2

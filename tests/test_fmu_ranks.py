@@ -242,7 +242,7 @@ def mech_fmu(tmp_path_factory) -> Path:
     from colontwin.paths import repo_fmus_dir
     from colontwin.twin.specs import ensure_fmus
 
-    return ensure_fmus(scenes.load("healthy"), "quick", tmp_path_factory.mktemp("colon_fmus"),
+    return ensure_fmus(scenes.load("healthy_3d"), "quick", tmp_path_factory.mktemp("colon_fmus"),
                        repo_fmus_dir())["ColonMechanics"]
 
 
@@ -319,13 +319,13 @@ def test_scene_key_fmu_ranks_runs_the_twin_fmus_on_worker_groups(tmp_path):
     from colontwin.twin.specs import ensure_fmus, parameter_values
 
     overrides = {"run": {"t_end": 0.8, "H": 0.4, "warmup": 16.0}, "mechanics": {"element": "P1P1"}}
-    scene = scenes.load("healthy", {**overrides, "run": {**overrides["run"], "fmu_ranks": 2}})
+    scene = scenes.load("healthy_3d", {**overrides, "run": {**overrides["run"], "fmu_ranks": 2}})
     values = parameter_values(scene)
     assert values["ColonEP"]["ranks"] == values["ColonMechanics"]["ranks"] == 2 and "ranks" not in values["ColonLumen"]
-    assert "ranks" not in parameter_values(scenes.load("healthy"))["ColonMechanics"]  # 1: the FMUs' default
+    assert "ranks" not in parameter_values(scenes.load("healthy_3d"))["ColonMechanics"]  # 1: the FMUs' default
     fmus = ensure_fmus(scene, "quick", tmp_path / "fmus", repo_fmus_dir())
     s_m = run_scene(scene, tmp_path / "master", "quick", fmus=fmus, progress=False)
-    s_d = run_scene(scenes.load("healthy", overrides), tmp_path / "direct", "quick", driver="direct", progress=False)
+    s_d = run_scene(scenes.load("healthy_3d", overrides), tmp_path / "direct", "quick", driver="direct", progress=False)
     assert s_m["status"] == s_d["status"] == "completed"
     m, d = (np.loadtxt(tmp_path / k / "hrm_lame.csv", delimiter=",", skiprows=1, ndmin=2) for k in ("master", "direct"))
     assert m.shape == d.shape == (2, 37) and np.abs(m - d).max() <= 1e-6 * max(1.0, np.abs(d).max())

@@ -260,7 +260,7 @@ def test_mesh_command_writes_paraview_files(quick, cache, tmp_path, monkeypatch,
     assert np.count_nonzero(ct.values == TAGS["patch"]) == s["patch_cells"]
     assert sorted(set(ft.values)) == [11, 12, 13, 14] and len(ft.values) == len(geom.facet_tags.values)
     # no patch, other preset file name
-    args = SimpleNamespace(quick=True, preset=None, out=str(tmp_path / "healthy"), r_max=None, no_patch=True)
+    args = SimpleNamespace(quick=True, preset=None, out=str(tmp_path / "healthy_3d"), r_max=None, no_patch=True)
     assert mesh_command(args) == 0
     line = capsys.readouterr().out
-    assert "patch_cells=0 " in line and "patch_volume=0.0000" in line and "healthy" in line
+    assert "patch_cells=0 " in line and "patch_volume=0.0000" in line and "healthy_3d" in line

@@ -31,7 +31,7 @@ def run(tmp_path_factory):
     from colontwin.coupling import run_scene
 
     out = tmp_path_factory.mktemp("lumen_run")
-    summary = run_scene(scenes.load("healthy", OVERRIDES), out, driver="direct", progress=False)
+    summary = run_scene(scenes.load("healthy_3d", OVERRIDES), out, driver="direct", progress=False)
     return out, summary
 
 
@@ -78,7 +78,7 @@ def test_lumen_fmu_alone_equals_its_component(tmp_path):
     from colontwin.twin.components import LumenComponent
     from colontwin.twin.specs import ensure_fmus
 
-    scene = scenes.load("healthy", {"lumen": {"n_profile": 40, "viscosity": 3.0}})
+    scene = scenes.load("healthy_3d", {"lumen": {"n_profile": 40, "viscosity": 3.0}})
     fmu = ensure_fmus(scene, "quick", tmp_path, repo_fmus_dir())["ColonLumen"]
     z = cell_centres(50.0, 40)
     steps = [2.5 - 0.4 * np.exp(-(((z - 10.0 - 5.0 * k) / 3.0) ** 2)) for k in range(1, 6)]

@@ -183,23 +183,24 @@ def test_scene_model_axisymmetric_in_process(tmp_path):
 
     over = {"run": {"t_end": 0.4, "H": 0.4, "warmup": 0.0, "checkpoint_every": 0},
             "mechanics": {"model": "axisymmetric", "p0": P0}}
-    scene = scenes.load("healthy", over)
+    scene = scenes.load("healthy_3d", over)
     summary = run_scene(scene, tmp_path / "ax", driver="direct", progress=False, fields=False)
     assert summary["status"] == "completed", summary
     r = np.loadtxt(tmp_path / "ax" / "radii.csv", delimiter=",", skiprows=1, ndmin=2)[-1, 1:37]  # r_inner_1..36
     assert np.abs(r - analytic.thick_wall_inner_radius(P0, RI, RO)).max() < 1e-4
-    assert json.loads((tmp_path / "ax" / "summary.json").read_text())["expected_error"]["variant"] is None
+    summary = json.loads((tmp_path / "ax" / "summary.json").read_text())  # the section on quick: on the front
+    assert summary["configuration"]["model"] == "axisymmetric" and summary["expected_error"]["variant"] == "q-ax-H0.4"
     with pytest.raises(SceneError, match="runs on one rank: set run.fmu_ranks = 1"):
-        scenes.load("healthy", {"mechanics": {"model": "axisymmetric"}, "run": {"fmu_ranks": 2}})
+        scenes.load("healthy_3d", {"mechanics": {"model": "axisymmetric"}, "run": {"fmu_ranks": 2}})
     from colontwin import cli
 
-    assert cli.main(["run", "healthy", "--quick", "--set", "mechanics.model=axisymmetric", "--set",
+    assert cli.main(["run", "healthy_3d", "--quick", "--set", "mechanics.model=axisymmetric", "--set",
                      "run.fmu_ranks=2", "--out", str(tmp_path / "cli")]) == 2  # refused before anything is built
     assert not (tmp_path / "cli" / "summary.json").exists()
     with pytest.raises(SceneError, match="set patch.patch_enabled = false"):
         scenes.load("stiff_patch", {"mechanics": {"model": "axisymmetric"}})
     with pytest.raises(SceneError, match="set ep.mechano_electric_feedback = false"):
-        scenes.load("healthy", {"mechanics": {"model": "axisymmetric"}, "ep": {"mechano_electric_feedback": True}})
+        scenes.load("healthy_3d", {"mechanics": {"model": "axisymmetric"}, "ep": {"mechano_electric_feedback": True}})
 
 
 def test_component_revolves_the_section():

@@ -87,8 +87,8 @@ def test_keywords_override_the_configuration_and_names_are_checked():
     with pytest.raises(ValueError, match="'solver'"):
         configuration("fastest")
     with pytest.raises(ValueError, match="'solver'"):
-        scenes.load("healthy", {"mechanics": {"solver": "fastest"}})
-    assert scenes.load("healthy", {"mechanics": {"solver": "paper"}}).mechanics_params()["solver"] == "paper"
+        scenes.load("healthy_3d", {"mechanics": {"solver": "fastest"}})
+    assert scenes.load("healthy_3d", {"mechanics": {"solver": "paper"}}).mechanics_params()["solver"] == "paper"
 
 
 def test_skip_tolerance_skips_unchanged_inputs_and_keeps_the_state():

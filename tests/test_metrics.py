@@ -137,7 +137,7 @@ def _run_folder(path, t, p, reading="catheter (lumen)", lame=None):
     write_hrm_csv(path / "hrm.csv", t, p)
     if lame is not None:
         write_hrm_csv(path / "hrm_lame.csv", t, lame)
-    (path / "summary.json").write_text(json.dumps({"scene": "healthy", "reading": reading,
+    (path / "summary.json").write_text(json.dumps({"scene": "healthy_3d", "reading": reading,
                                                    "sensor_z_cm": list(Z)}))
     return path
 

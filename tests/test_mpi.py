@@ -22,7 +22,7 @@ import pytest
 BIN = Path(sys.executable).parent
 MPIEXEC = BIN / "mpiexec"
 SRC = Path(__file__).resolve().parents[1] / "src"
-ARGS = ["run", "healthy", "--quick", "--driver", "direct", "--t-end", "1.6", "--H", "0.8", "--warmup", "16",
+ARGS = ["run", "healthy_3d", "--quick", "--driver", "direct", "--t-end", "1.6", "--H", "0.8", "--warmup", "16",
         "--set", "mechanics.element=P1P1", "-q"]
 
 pytestmark = pytest.mark.skipif(not MPIEXEC.exists(), reason="no mpiexec beside the interpreter")
@@ -114,7 +114,7 @@ def test_two_ranks_write_what_one_rank_writes(runs):
     assert s1["steps"] == s2["steps"] and s2["steps"]["mechanics_solves"] == 2
     for png in ("hrm.png", "traces.png", "hrm_lame.png"):
         assert (d2 / png).stat().st_size > 1000
-    assert p2.stdout.count("healthy: 2 steps") == 1  # the result line once (rank 0)
+    assert p2.stdout.count("healthy_3d: 2 steps") == 1  # the result line once (rank 0)
 
 
 def test_fmi_master_is_refused_on_two_ranks(tmp_path):

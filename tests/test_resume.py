@@ -125,7 +125,7 @@ def reference(tmp_path_factory):
     from colontwin.coupling import run_scene
 
     out = tmp_path_factory.mktemp("reference")
-    summary = run_scene(scenes.load("healthy", OVERRIDES), out, driver="direct", progress=False)
+    summary = run_scene(scenes.load("healthy_3d", OVERRIDES), out, driver="direct", progress=False)
     assert summary["status"] == "completed" and summary["rows"] == STEPS
     assert summary["steps"]["mechanics_solves"] == STEPS and np.abs(_read(out / "hrm.csv")[1]).max() > 1e-2
     assert [p.name for p in checkpoint.checkpoint_paths(out)] == ["step_000002.ckpt", "step_000003.ckpt"]
@@ -166,7 +166,7 @@ def test_fmpy_run_killed_then_resumed(reference, tmp_path):
     shutil.copytree(repo_fmus_dir(), tmp_path / "fmus")  # up-to-date FMUs are reused, stale ones rebuilt there
     out = tmp_path / "run"
     cmd = [sys.executable, "-m", "colontwin.cli", "-q"]
-    proc = subprocess.Popen([*cmd, "run", "healthy", *ARGS, "--out", str(out)], env=env,
+    proc = subprocess.Popen([*cmd, "run", "healthy_3d", *ARGS, "--out", str(out)], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     second = out / "checkpoints" / "step_000002.ckpt"
     deadline = time.monotonic() + 300
@@ -186,5 +186,5 @@ def test_fmpy_run_killed_then_resumed(reference, tmp_path):
     assert summary["resumed_from"]["checkpoint"] == "step_000002.ckpt" and summary["rows"] == STEPS
     _assert_same_outputs(out, reference, ("hrm.csv", "hrm_lame.csv", "radii.csv"))
     # a new run was not asked for: --resume refuses a scene or overrides
-    r = subprocess.run([*cmd, "run", "healthy", "--resume", str(out)], env=env, capture_output=True, text=True)
+    r = subprocess.run([*cmd, "run", "healthy_3d", "--resume", str(out)], env=env, capture_output=True, text=True)
     assert r.returncode == 2 and "give no SCENE" in r.stderr

@@ -7,10 +7,10 @@ from colontwin import scenes
 
 def test_catalogue_matches_paper_values():
     cat = scenes.catalogue()
-    assert {"healthy", "stiff_patch", "soft_patch", "conductivity", "contractility", "non_cellularized",
+    assert {"healthy_3d", "stiff_patch", "soft_patch", "conductivity", "contractility", "non_cellularized",
             "combined"} <= set(cat)
-    mu = scenes.load("healthy").mechanics.mu
-    assert scenes.load("healthy").patch.patch_enabled is False
+    mu = scenes.load("healthy_3d").mechanics.mu
+    assert scenes.load("healthy_3d").patch.patch_enabled is False
     assert scenes.load("stiff_patch").patch.mu_patch == pytest.approx(2 * mu)
     assert scenes.load("soft_patch").patch.mu_patch == pytest.approx(mu / 2)
     assert scenes.load("stiff_patch_r2").geometry["r_max"] == 2.0
@@ -26,7 +26,7 @@ def test_catalogue_matches_paper_values():
 
 
 def test_overrides_and_errors(tmp_path):
-    s = scenes.load("healthy", overrides={"run": {"t_end": 5.0}})
+    s = scenes.load("healthy_3d", overrides={"run": {"t_end": 5.0}})
     assert s.run.t_end == 5.0
     bad = tmp_path / "bad.toml"
     bad.write_text("[patch]\nmu_patch = -1.0\n")
@@ -64,9 +64,9 @@ def test_file_errors_name_file_section_and_key(tmp_path):
         scenes.load(bad)
     # an override says where it came from, with the same message after that
     with pytest.raises(scenes.SceneError, match=r"^--set ep.D_sss=1: unknown key 'D_sss' in \[ep\]"):
-        scenes.load("healthy", [scenes.parse_set("ep.D_sss=1")])
+        scenes.load("healthy_3d", [scenes.parse_set("ep.D_sss=1")])
     with pytest.raises(scenes.SceneError, match=r"^override ep.D_sss: unknown key 'D_sss' in \[ep\]"):
-        scenes.load("healthy", {"ep": {"D_sss": 1}})
+        scenes.load("healthy_3d", {"ep": {"D_sss": 1}})
 
 
 def test_parse_set_reads_toml_scalars():
@@ -111,17 +111,37 @@ def test_geometry_defaults_are_the_patch_spec_defaults():
 
 def test_validate_run_against_the_ep_step():
     with pytest.raises(scenes.SceneError, match=r"run.H = 0.25 s \(override run.H\) is not a multiple of ep.dt"):
-        scenes.load("healthy", {"run": {"H": 0.25}})
+        scenes.load("healthy_3d", {"run": {"H": 0.25}})
     with pytest.raises(scenes.SceneError, match="is not a multiple"):
-        scenes.load("healthy", {"ep": {"dt": 0.3}})  # the dt side, with the default H = 0.4
+        scenes.load("healthy_3d", {"ep": {"dt": 0.3}})  # the dt side, with the default H = 0.4
     with pytest.raises(scenes.SceneError, match="shorter than one communication step"):
-        scenes.load("healthy", {"run": {"t_end": 0.3}})
-    assert scenes.load("healthy", {"run": {"H": 0.3, "t_end": 0.3, "max_halvings": 0}}).run.H == 0.3
-    assert scenes.load("healthy", {"run": {"H": 0.7, "t_end": 7.0}, "ep": {"dt": 0.1}}).validate_run() == [
-        "scene healthy: H / 2**max_halvings = 0.7 / 2**2 = 0.175 s is not a multiple of ep.dt = 0.1 s, so a step "
+        scenes.load("healthy_3d", {"run": {"t_end": 0.3}})
+    assert scenes.load("healthy_3d", {"run": {"H": 0.3, "t_end": 0.3, "max_halvings": 0}}).run.H == 0.3
+    assert scenes.load("healthy_3d", {"run": {"H": 0.7, "t_end": 7.0}, "ep": {"dt": 0.1}}).validate_run() == [
+        "scene healthy_3d: H / 2**max_halvings = 0.7 / 2**2 = 0.175 s is not a multiple of ep.dt = 0.1 s, so a step "
         "halved more than 0 time(s) is not a whole number of EP steps (set run.max_halvings = 0, or make H a "
         "multiple of 2**max_halvings * dt = 0.4 s)"]
-    w = scenes.load("healthy", {"run": {"t_end": 1.0}}).validate_run()
+    w = scenes.load("healthy_3d", {"run": {"t_end": 1.0}}).validate_run()
     assert len(w) == 1 and "not a whole number of communication steps" in w[0]
     # floating point: 0.3 / 0.1 = 2.9999999999999996 is a multiple
-    assert scenes.load("healthy", {"run": {"H": 0.3, "max_halvings": 0, "t_end": 0.9}}).validate_run() == []
+    assert scenes.load("healthy_3d", {"run": {"H": 0.3, "max_halvings": 0, "t_end": 0.9}}).validate_run() == []
+
+
+def test_healthy_is_the_section_and_healthy_3d_the_same_tube_in_3d():
+    """The catalogue's healthy scene runs the front's default configuration; healthy_3d differs from it in the
+    mechanics model and the EP mesh only (the same physics: every other key equal)."""
+    from colontwin.twin.specs import ep_preset, run_preset
+
+    h, h3 = scenes.load("healthy"), scenes.load("healthy_3d")
+    assert (h.mechanics.model, h.ep.mesh_preset, h.run.H) == ("axisymmetric", "fine", h.ep.dt)
+    assert (h3.mechanics.model, h3.ep.mesh_preset, h3.run.H) == ("full", "same", 0.4)
+    assert h.validate_run() == []  # H = dt with max_halvings = 0: no warning
+    for name in ("ep", "mechanics", "patch", "lumen", "run"):
+        a, b = h.section(name).as_dict(), h3.section(name).as_dict()
+        differ = {k for k in a if a[k] != b[k]}
+        assert differ <= {"model", "mesh_preset", "H", "max_halvings"}, (name, differ)
+    assert h.geometry == h3.geometry
+    for preset in ("quick", "default", "fine"):  # the section has no 3-D mesh of its own: the EP's is the run's
+        assert run_preset(h, preset) == "fine" and ep_preset(h, run_preset(h, preset)) is None
+        assert run_preset(h3, preset) == preset
+    assert run_preset(scenes.load("healthy", {"ep": {"mesh_preset": "same"}}), "quick") == "quick"

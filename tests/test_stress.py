@@ -39,20 +39,20 @@ ROWS = {r.key: r for r in stress.ROWS}
 def test_solver_limits_are_scene_errors():
     assert abs(max_stable_dt() - 2.0 / (10.0 * (1 - 0.06) + 0.3)) < 1e-12
     assert abs(max_stable_dt() - 0.2062) < 5e-5
-    with pytest.raises(scenes.SceneError, match=r"scene healthy: EP dt = 0\.25 s exceeds the explicit-reaction "
+    with pytest.raises(scenes.SceneError, match=r"scene healthy_3d: EP dt = 0\.25 s exceeds the explicit-reaction "
                                                 r"stability limit 0\.2062 s"):
-        scenes.load("healthy", {"ep": {"dt": 0.25}, "run": {"H": 0.5, "max_halvings": 1}})
+        scenes.load("healthy_3d", {"ep": {"dt": 0.25}, "run": {"H": 0.5, "max_halvings": 1}})
     patch = {"patch": {"patch_enabled": True}, "ep": {"dt": 0.2, "reaction_patch_factor": 1.5}}
     with pytest.raises(scenes.SceneError, match=r"stability limit 0\.1375 s .*reaction_patch_factor 1\.5"):
-        scenes.load("healthy", patch)
-    assert scenes.load("healthy", {**patch, "patch": {"patch_enabled": False}}).ep.dt == 0.2  # factor not used
+        scenes.load("healthy_3d", patch)
+    assert scenes.load("healthy_3d", {**patch, "patch": {"patch_enabled": False}}).ep.dt == 0.2  # factor not used
     with pytest.raises(scenes.SceneError, match=r"alpha_c = 0\.4 .*F_a is singular; the limit is "
                                                 r"alpha_c < 1 / 2\.95 = 0\.339"):
-        scenes.load("healthy", {"mechanics": {"activation": "literal", "alpha_c": 0.4}})
-    assert scenes.load("healthy", {"mechanics": {"activation": "literal", "alpha_c": 0.33}}).mechanics.alpha_c == 0.33
+        scenes.load("healthy_3d", {"mechanics": {"activation": "literal", "alpha_c": 0.4}})
+    assert scenes.load("healthy_3d", {"mechanics": {"activation": "literal", "alpha_c": 0.33}}).mechanics.alpha_c == 0.33
     with pytest.raises(scenes.SceneError, match=r"'alpha_l' must be < 1, got 1\.0 \(F_a = I - gamma alpha n \(x\) n "
                                                 r"is singular where 1 - gamma alpha = 0"):
-        scenes.load("healthy", {"mechanics": {"alpha_l": 1.0}})
+        scenes.load("healthy_3d", {"mechanics": {"alpha_l": 1.0}})
     # EP alone builds no mechanics: its F_a limit does not apply
     assert scenes.load("entrainment", {"mechanics": {"activation": "literal", "alpha_c": 0.4}}).run.mode == "ep_only"
 

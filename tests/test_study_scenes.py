@@ -115,8 +115,8 @@ def test_calibration_inflation_quick(tmp_path):
     (["calibration_uniaxial", "--set", "calibration_uniaxial.beta=[45]"], "entries must be among (90.0, 0.0)"),
     (["calibration_uniaxial", "--set", "calibration_uniaxial.sets=[\"mid\"]"], "entries must be among ('max', 'min')"),
     (["calibration_inflation", "--set", "mechanics.p0=1"], "ramps p0 from 0 to calibration_inflation.p_max"),
-    (["healthy", "--set", "calibration_inflation.p_max=1"], "runs only with run.mode = 'calibration_inflation'"),
-    (["healthy", "--set", "run.mode=calibration_uniaxial", "--set", "patch.mu_patch=5"], "does not apply"),
+    (["healthy_3d", "--set", "calibration_inflation.p_max=1"], "runs only with run.mode = 'calibration_inflation'"),
+    (["healthy_3d", "--set", "run.mode=calibration_uniaxial", "--set", "patch.mu_patch=5"], "does not apply"),
     (["calibration_uniaxial", "--fields"], "--fields: the calibration_uniaxial study writes no fields"),
 ])
 def test_bad_study_input_is_one_line_and_exit_2(capsys, tmp_path, argv, words):
@@ -130,7 +130,7 @@ def test_describe_shows_the_study_and_loads_back(tmp_path):
     text = scenes.describe(scenes.load("conduction_velocity", [scenes.parse_set("conduction_velocity.n=[60, 70]")]))
     assert "[conduction_velocity]" in text and "[calibration_uniaxial]" not in text
     assert "n = [60, 70]  # * --set conduction_velocity.n=[60, 70]" in text
-    assert "[conduction_velocity]" not in scenes.describe(scenes.load("healthy"))
+    assert "[conduction_velocity]" not in scenes.describe(scenes.load("healthy_3d"))
     copy = tmp_path / "copy.toml"
     copy.write_text(text)
     again = scenes.load(copy)
@@ -144,7 +144,7 @@ def test_quick_settings_and_an_explicit_t_end():
     s = scenes.load("conduction_velocity", [scenes.parse_set("run.t_end=300", "--t-end 300")])
     assert s.study_settings("quick")["t_end"] == 300.0 == s.study_settings()["t_end"]
     assert scenes.load("calibration_inflation").study_settings("quick")["n_pressures"] == 3
-    assert scenes.load("healthy").study is None
+    assert scenes.load("healthy_3d").study is None
 
 
 def test_a_study_builds_no_solver_of_the_other_kind_and_no_fmu(monkeypatch, tmp_path):

@@ -99,6 +99,15 @@ def _patch_of(summary: dict[str, Any]) -> dict[str, Any] | None:
     return {"enabled": bool(scene.patch.patch_enabled), "center_z": float(spec.center_z), "r_max": float(spec.r_max)}
 
 
+def _model_differs(summary: dict[str, Any], ref: dict[str, Any]) -> str:
+    """What of the mechanics model and the EP mesh differs between two runs' summaries ('' if nothing or unknown)."""
+    a, b = summary.get("configuration"), ref.get("configuration")
+    if not a or not b:
+        return ""
+    keys = [k for k in ("model", "section_cells", "ep_preset", "ep_dt") if a.get(k) != b.get(k)]
+    return "another " + ", ".join(f"{k} ({a.get(k)} vs {b.get(k)})" for k in keys) if keys else ""
+
+
 def _labels(dirs: list[Path]) -> list[str]:
     names = [d.resolve().name for d in dirs]
     return [str(d) if names.count(n) > 1 else n for d, n in zip(dirs, names)]
@@ -154,6 +163,10 @@ def compare_runs(args: list[str], reading: str = "catheter", out: str | Path = "
             if r.preset != ref.preset:
                 log.warning("%s: preset %s, the reference %s is %s: not the same mesh", r.label, r.preset, ref.label,
                             ref.preset)
+            differ = _model_differs(r.reading.summary, ref.reading.summary)
+            if differ:
+                log.warning("%s: %s than the reference %s: its patch effect mixes in the discretisation (compare "
+                            "with healthy_3d on the same preset)", r.label, differ, ref.label)
             r.effect = metrics.patch_effect(z, r.p, ref.p, r.patch["center_z"], r.patch["r_max"], polarity=pol)
     t_grid, maps, interpolated = _common_maps(runs)
     out = Path(out)

@@ -69,13 +69,15 @@ class FmuStepper:
 
     def __init__(self, path: str | Path, instance_name: str, unzip_root: Path, *, label: str | None = None,
                  log: bool = False):
-        from fmpy import extract, read_model_description
+        from fmpy import extract
         from fmpy.fmi2 import FMU2Slave
+
+        from colontwin.fmi.ssp import model_description
 
         self.path = Path(path)
         self.name = instance_name
         self.label = label or instance_name
-        self.md = read_model_description(str(self.path))
+        self.md = model_description(self.path)
         self.unzipdir = extract(str(self.path), unzipdir=str(unzip_root / instance_name))
         self.vars = {v.name: v for v in self.md.modelVariables}
         self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,

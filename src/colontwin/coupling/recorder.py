@@ -111,6 +111,14 @@ class _Discard:
         pass
 
 
+def colour_scale(p: np.ndarray) -> dict[str, float]:
+    """vmin/vmax (kPa) of a run's map without its first row, the start-up transient of the first communication
+    step (docs/model/coupling.md), which would otherwise set the scale of the whole map (it is drawn saturated)."""
+    body = np.asarray(p)[1:] if len(p) > 2 else np.asarray(p)
+    lo = float(min(0.0, np.nanmin(body)))
+    return {"vmin": lo, "vmax": float(max(np.nanmax(body), lo + 1e-3))}
+
+
 class Recorder(Stats):
     """Writes the outputs of one run into ``out_dir``.
 
@@ -243,13 +251,15 @@ class Recorder(Stats):
 
             t, p = np.array(self.t), np.array(self.p)
             title = f"{self.meta.get('scene', '')} ({self.meta.get('preset', '')})"
-            plot_hrm(self.out / "hrm.png", t, self.z, p, title=title)
+            plot_hrm(self.out / "hrm.png", t, self.z, p, title=title, **colour_scale(p))
             plot_traces(self.out / "traces.png", t, self.z, p, title=title)
             if self.lumen:
                 lame = np.array(self.p_lame)
-                plot_hrm(self.out / "hrm_lame.png", t, self.z, lame, title=f"{title}, Lame estimate")
+                plot_hrm(self.out / "hrm_lame.png", t, self.z, lame, title=f"{title}, Lame estimate",
+                         **colour_scale(lame))
                 plot_hrm_pair(self.out / "hrm_compare.png", t, self.z,
-                              {"catheter (lumen pressure)": p, "Lame estimate (wall hoop stress)": lame}, title)
+                              {"catheter (lumen pressure)": p, "Lame estimate (wall hoop stress)": lame}, title,
+                              scales=[colour_scale(p), colour_scale(lame)])
             self.timings["io_s"] += time.perf_counter() - t0
         self.write_summary()
         return self.summary()

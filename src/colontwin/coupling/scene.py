@@ -70,7 +70,7 @@ def two_way_group(lumen, *, H: float, length: float, inner_radius: float, wall_t
     return StrongGroup(("ColonMechanics", "ColonLumen"), Link(*TWO_WAY_LINK), accelerator, describe)
 
 
-def _configuration(scene: Scene) -> dict:
+def _mechanics(scene: Scene) -> dict:
     """The mechanics configuration a run states in its summary: element, solver, model (and the section's cells)."""
     m = scene.mechanics.as_dict()
     keys = ("element", "solver", "model") + (("section_cells",) if m["model"] == "axisymmetric" else ())
@@ -123,7 +123,7 @@ def run_scene(scene: Scene, out_dir: str | Path, preset: str = "quick", *, drive
     :class:`~colontwin.coupling.checkpoint.Checkpoint`, see ``resume_run``) continues from one.
     Returns the summary; on failure the summary says so and everything recorded so far stays on disk."""
     from colontwin.coupling.checkpoint import Checkpointer, run_info
-    from colontwin.coupling.expected import expected_error
+    from colontwin.coupling.expected import configuration, expected_error
     from colontwin.lumen import cell_centres
     from colontwin.manometry import sensor_z
     from colontwin.twin.specs import ep_only, field_links, has_lumen, n_profile, two_way
@@ -140,8 +140,9 @@ def run_scene(scene: Scene, out_dir: str | Path, preset: str = "quick", *, drive
 
         return run_study(scene, out_dir, preset, driver=driver, t_end=t_end, progress=progress, log=log,
                          fields=fields, fmu_dir=fmu_dir, fmus=fmus, resume=resume)
-    from colontwin.twin.specs import ep_preset
+    from colontwin.twin.specs import ep_preset, run_preset
 
+    preset = run_preset(scene, preset)  # the section mechanics: the 3-D mesh is the EP's
     ep_mesh = ep_preset(scene, preset) or preset  # refuses another EP mesh where it is not built
     t_end = scene.run.t_end if t_end is None else float(t_end)
     comm = _ranks(scene, driver, t_end, resume)
@@ -157,13 +158,12 @@ def run_scene(scene: Scene, out_dir: str | Path, preset: str = "quick", *, drive
     meta = {"scene": scene.name, "preset": preset, "ep_preset": ep_mesh,
             "driver": "fmpy-master" if driver == "fmpy" else "direct",
             "H_s": scene.run.H, "t_end_s": t_end, "warmup_s": scene.run.warmup,
-            "mechanics": _configuration(scene),
+            "mechanics": _mechanics(scene),
             "patch": {"enabled": bool(scene.patch.patch_enabled), "center_z": float(scene.patch_spec().center_z),
                       "r_max": float(scene.patch_spec().r_max)},
             "lumen": scene.section("lumen").as_dict() if has_lumen(scene) else None,
-            "expected_error": expected_error(preset, scene.mechanics.as_dict()["element"]
-                                             + ("" if scene.mechanics.model == "full" else " (axisymmetric)"),
-                                             scene.run.H, scene.name, ep_preset=ep_mesh)}
+            "configuration": configuration(scene, preset, ep_mesh)}
+    meta["expected_error"] = expected_error(meta["configuration"], scene.name)
     if resume is not None:
         meta["resumed_from"] = {"checkpoint": resume.path.name, "step": resume.step, "t_s": resume.t}
     checkpoints = Checkpointer(out_dir, scene.run.checkpoint_every if comm.size == 1 else 0, run_info(scene, preset, driver, t_end, fields),

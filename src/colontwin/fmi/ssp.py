@@ -19,6 +19,7 @@ and PETSc/dolfinx in one process must not run concurrently.
 from __future__ import annotations
 
 import zipfile
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -42,6 +43,27 @@ def _q(tag: str) -> str:
     return f"{{{NS[prefix]}}}{name}"
 
 
+#: parsed model descriptions by the content of their modelDescription.xml (CRC-32, size), the last few
+_DESCRIPTIONS: OrderedDict = OrderedDict()
+
+
+def model_description(fmu: str | Path):
+    """fmpy's ModelDescription of the FMU archive ``fmu``, parsed once per content (the archive's
+    modelDescription.xml CRC-32 and size, read from its directory): the same FMU copied into an SSP package and
+    unpacked again is not parsed again (an FMU with field blocks of 200 000 values takes ~5 s to parse)."""
+    from fmpy import read_model_description
+
+    with zipfile.ZipFile(fmu) as z:
+        info = z.getinfo("modelDescription.xml")
+    key = (info.CRC, info.file_size)
+    if key not in _DESCRIPTIONS:
+        _DESCRIPTIONS[key] = read_model_description(str(fmu))
+        while len(_DESCRIPTIONS) > 4:
+            _DESCRIPTIONS.popitem(last=False)
+    _DESCRIPTIONS.move_to_end(key)
+    return _DESCRIPTIONS[key]
+
+
 @dataclass
 class Component:
     """One FMU instance of the system: ``name`` (instance), ``fmu`` (path), parameter values by variable name."""
@@ -52,9 +74,7 @@ class Component:
 
     @cached_property
     def _model_variables(self) -> dict:
-        from fmpy import read_model_description
-
-        return {v.name: v for v in read_model_description(str(self.fmu)).modelVariables}
+        return {v.name: v for v in model_description(self.fmu).modelVariables}
 
     def variables(self) -> dict:
         """The FMU's variables by name (fmpy ``ScalarVariable`` objects)."""

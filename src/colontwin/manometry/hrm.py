@@ -114,10 +114,14 @@ def plot_hrm(path: str | Path, t, z, p, title: str | None = None, vmin: float | 
     return _save(fig, ax, path, title)
 
 
-def plot_hrm_pair(path: str | Path, t, z, maps: dict[str, np.ndarray], title: str | None = None) -> Path:
+def plot_hrm_pair(path: str | Path, t, z, maps: dict[str, np.ndarray], title: str | None = None,
+                  scales: list[dict] | None = None) -> Path:
     """Maps side by side, one per entry of ``maps`` (label -> p (len(t), len(z)), kPa), each on its own colour
-    scale (e.g. the catheter reading beside the Lame estimate of the wall). Returns the PNG path."""
-    return plot_hrm_grid(path, [[{"t": t, "z": z, "p": p, "title": label} for label, p in maps.items()]], title,
+    scale (e.g. the catheter reading beside the Lame estimate of the wall; ``scales``: their vmin/vmax, default
+    each map's range). Returns the PNG path."""
+    scales = [{}] * len(maps) if scales is None else scales
+    return plot_hrm_grid(path, [[{"t": t, "z": z, "p": p, "title": label, **sc}
+                                 for (label, p), sc in zip(maps.items(), scales)]], title,
                          panel_size=(8, 4.5), dpi=110)
 
 

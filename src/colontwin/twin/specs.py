@@ -74,6 +74,18 @@ def ep_preset(scene, preset: str) -> str | None:
     return name
 
 
+def run_preset(scene, preset: str) -> str:
+    """The preset of the run's 3-D mesh (the FMUs' ``colon.msh``, the exchange grid): ``preset``, except with the
+    section mechanics (``[mechanics] model = 'axisymmetric'``), which has no 3-D mesh of its own: there the 3-D mesh
+    is the EP's, so the scene's ``[ep] mesh_preset`` (when not 'same') is the run's preset, and u_s reaches the
+    section without an interpolation onto a coarser exchange mesh (on the front that interpolation costs 17 %
+    (quick), 6.5 % (default) of the Lame map: docs/benchmarks.md, the front against the axisymmetric reference)."""
+    if (scene is not None and scene.mechanics.model == "axisymmetric" and scene.ep.mesh_preset != "same"
+            and not ep_only(scene) and not study(scene)):
+        return str(scene.ep.mesh_preset)
+    return preset
+
+
 def n_profile(scene) -> int:
     """Lumen stations M baked into ColonMechanics and ColonLumen (0: no lumen)."""
     return int(scene.section("lumen").n_profile) if has_lumen(scene) else 0
@@ -96,7 +108,10 @@ def colon_specs(adapters: str | Path, preset: str = "quick", scene=None) -> list
         own["ColonEP"] = ({"ep_colon.msh": Path(ep_geo.msh_path),
                            "ep_colon.json": Path(ep_geo.msh_path).with_suffix(".json")},
                           {"ep_mesh": "ep_colon.msh", "ep_preset": ep_name})
-    return [FmuSpec(name, Path(adapters) / f"{name}.py", {**resources, **own.get(name, ({}, {}))[0]},
+    # ColonLumen (1-D) reads the tube's dimensions only: colon.json, not the mesh (31 MB on 'fine')
+    carried = {name: {k: v for k, v in resources.items() if name != "ColonLumen" or k == "colon.json"}
+               for name in SLAVES}
+    return [FmuSpec(name, Path(adapters) / f"{name}.py", {**carried[name], **own.get(name, ({}, {}))[0]},
                     {**config, **own.get(name, ({}, {}))[1]}) for name in slaves(scene)]
 
 
