@@ -97,6 +97,8 @@ VARIANTS = [
     Variant("f-ax-H0.2", "fine", 0.2, {"mechanics": {"model": "axisymmetric"}}, note="f-ax at H = 0.2 s (catheter)"),
     Variant("f-ax-H0.1", "fine", 0.1, {"mechanics": {"model": "axisymmetric"}},
             note="f-ax at H = dt = 0.1 s (catheter)"),
+    Variant("f-ax-H0.1-chord", "fine", 0.1, {"mechanics": {"model": "axisymmetric", "solver": "chord"}},
+            note="f-ax-H0.1 with the 'chord' solver (the lagged LU as the Jacobian): the catalogue's healthy"),
     Variant("q-P2-H0.4-paper", "quick", 0.4, {"mechanics": {"solver": "paper"}}, t_end=4.0,
             note="solver 'paper' (full Newton, fresh LU each iteration), first 4 s only: the speed ratio"),
 ]

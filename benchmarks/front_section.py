@@ -33,7 +33,8 @@ MD = ROOT / "docs" / "benchmarks" / "front_section.md"
 log = logging.getLogger("front_section")
 
 #: the overrides a front row may carry and still name a configuration (colontwin.coupling.expected.KEYS)
-CONFIG_SETS = {"mechanics": {"element", "model", "section_cells"}, "ep": {"mesh_preset", "dt"}, "run": {"max_halvings"}}
+CONFIG_SETS = {"mechanics": {"element", "model", "section_cells", "solver"}, "ep": {"mesh_preset", "dt"},
+               "run": {"max_halvings"}}
 
 
 def _maps(run: Path, s: dict) -> dict:
@@ -97,7 +98,7 @@ def _config(v) -> dict | None:
     model = m.get("model", "full")
     return {"preset": v.preset, "ep_preset": ep.get("mesh_preset", v.preset), "element": m.get("element", "P2P1"),
             "model": model, "section_cells": int(m.get("section_cells", 4)) if model == "axisymmetric" else None,
-            "H": v.H, "ep_dt": float(ep.get("dt", 0.1))}
+            "H": v.H, "ep_dt": float(ep.get("dt", 0.1)), "solver": m.get("solver", "default")}
 
 
 def measure() -> tuple[dict, list[dict]]:
@@ -199,10 +200,11 @@ READING = """**Reading.**
   mesh (`colontwin.twin.specs.run_preset`).
 * *Catheter: H decides it.* 25 % at H = 0.4 s, 12 % at 0.2 s, 0.1 % at 0.1 s (n_r = 4 vs 8 hardly matters to
   the wall's motion).
-* *The default.* f-ax-H0.1 (the section, n_r = 4, the EP on fine, H = dt = 0.1 s) is the fastest configuration
-  within 5 % in both readings (1 % in neither): 4.4 wall s per simulated second on this shared machine, 60 s of the
-  healthy scene in about 4.5 minutes of loop. It is the catalogue's `healthy` (`make demo`, `colontwin run healthy`
-  with or without `--quick`). For the Lame reading alone, `--H 0.4` (f-ax-H0.4, 3.1 %) is 2.4x cheaper. The patch
+* *The default.* f-ax-H0.1 (the section, n_r = 4, the EP on fine, H = dt = 0.1 s) is within 5 % in both readings
+  (1 % in neither); with the `chord` solver (f-ax-H0.1-chord: the lagged LU as the Jacobian, the section's cost
+  being its Jacobian assembly) the same maps to 1e-5 at about half the cost: the fastest configuration within 5 % in
+  both readings and the catalogue's `healthy` (`make demo`, `colontwin run healthy` with or without `--quick`). For
+  the Lame reading alone, `--H 0.4` (f-ax-H0.4, 3.1 %) is cheaper still. The patch
   scenes have no such reference: the 3-D model is the only one with a patch, and its 3-D rows here are 0.4-1.0 off.
 """
 

@@ -19,7 +19,7 @@ def test_stored_front_holds_the_catalogue_runs():
     healthy = scenes.load("healthy")
     for preset in ("quick", "default"):  # `colontwin run healthy [--quick]`: the section on the EP's fine mesh
         e = expected_error(configuration(healthy, run_preset(healthy, preset)), front=front)
-        assert e["variant"] == "f-ax-H0.1", e
+        assert e["variant"] == "f-ax-H0.1-chord", e
     for r in front["rows"]:
         assert 0.0 <= r["lame_rel_l2"] < 10 and 0.0 <= r["catheter_rel_l2"] < 10 and r["wall_s_per_sim_s"] > 0
 
@@ -40,6 +40,7 @@ def test_lookup_matches_the_whole_configuration():
     assert expected_error(ax, front=front)["variant"] == "f-ax-H0.4"
     assert expected_error({**ax, "section_cells": 5}, front=front)["variant"] is None
     assert expected_error({**ax, "ep_dt": 0.05}, front=front)["variant"] is None
+    assert expected_error({**ax, "solver": "paper"}, front=front)["variant"] is None
     assert expected_error(run, front={"rows": [], "scene": "healthy", "reference": ""})["variant"] is None
 
 
@@ -49,3 +50,4 @@ def test_configuration_of_a_scene():
     c = configuration(scenes.load("healthy", {"mechanics": {"model": "axisymmetric", "section_cells": 6}}), "quick",
                       "fine")
     assert (c["ep_preset"], c["model"], c["section_cells"], c["ep_dt"]) == ("fine", "axisymmetric", 6, 0.1)
+    assert c["solver"] == "chord"  # the catalogue's healthy

@@ -71,6 +71,17 @@ def test_fieldsplit_agrees_with_paper_within_the_default_tolerance():
     assert sum(r.factorizations for r in reps[1:]) <= 1  # the GAMG set-up is lagged like the LU
 
 
+def test_chord_agrees_with_paper_within_the_default_tolerance():
+    """'chord': the lagged LU as the Jacobian of warm re-solves (no Jacobian assembly between factorisations)."""
+    ref_reps, p_ref, u_ref, _ = run("paper")
+    reps, p, u, settings = run("chord")
+    assert settings == ("chord", 1e-3, False, 6)
+    assert all(r.converged for r in reps) and all(r.residual_norms[-1] < 1e-3 for r in reps)
+    assert np.abs(p - p_ref).max() <= TOL * np.abs(p_ref).max()
+    assert np.abs(u - u_ref).max() <= TOL * np.abs(u_ref).max()
+    assert all(r.factorizations < r.iterations for r in reps[1:])  # the LU is reused across iterations
+
+
 def test_keywords_override_the_configuration_and_names_are_checked():
     assert set(MECHANICS["solver"].choices) == set(CONFIGURATIONS)
     assert MECHANICS["solver"].default == "default"

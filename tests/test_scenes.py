@@ -139,7 +139,7 @@ def test_healthy_is_the_section_and_healthy_3d_the_same_tube_in_3d():
     for name in ("ep", "mechanics", "patch", "lumen", "run"):
         a, b = h.section(name).as_dict(), h3.section(name).as_dict()
         differ = {k for k in a if a[k] != b[k]}
-        assert differ <= {"model", "mesh_preset", "H", "max_halvings"}, (name, differ)
+        assert differ <= {"model", "solver", "mesh_preset", "H", "max_halvings"}, (name, differ)
     assert h.geometry == h3.geometry
     for preset in ("quick", "default", "fine"):  # the section has no 3-D mesh of its own: the EP's is the run's
         assert run_preset(h, preset) == "fine" and ep_preset(h, run_preset(h, preset)) is None

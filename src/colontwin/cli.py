@@ -158,9 +158,10 @@ def _run(args: argparse.Namespace) -> int:
         from colontwin.twin.specs import ep_preset, run_preset
 
         if run_preset(scene, preset) != preset:
+            where = scene.origin("ep", "mesh_preset")
             log.info("%s: mechanics.model = 'axisymmetric' has no 3-D mesh of its own: the run's 3-D mesh is the EP's, "
                      "ep.mesh_preset = %r (%s), not %r", scene.name, scene.ep.mesh_preset,
-                     scene.origin("ep", "mesh_preset") or "default", preset)
+                     "scene file" if where == scene.source else where or "default", preset)
             preset = kw["preset"] = run_preset(scene, preset)
         ep_preset(scene, preset)  # an EP mesh that is not built: a scene error (exit 2), before building
         if driver == "direct" and run.fmu_ranks > 1:

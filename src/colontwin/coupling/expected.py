@@ -2,7 +2,7 @@
 (``benchmarks/front_section.py``).
 
 The front runs the healthy scene on several configurations (preset, the EP's mesh and step, mechanics model and
-element, communication step H) and measures each against the converged-as-far-as-it-goes reference
+element and solver, communication step H) and measures each against the converged-as-far-as-it-goes reference
 (``benchmarks/reference/healthy_section``); it stores the compact table next to this module (``front.json``). A run
 states the errors of the front's variant with its configuration in ``summary.json`` (``expected_error``), or that
 its configuration is not on the front. Errors of another scene are the healthy scene's (said so in
@@ -21,7 +21,7 @@ FRONT = Path(__file__).with_name("front.json")
 
 #: What a run's configuration and a front row must agree on, and the value a row without the key has.
 KEYS = {"preset": None, "ep_preset": None, "element": "P2P1", "model": "full", "section_cells": None, "H": None,
-        "ep_dt": 0.1}
+        "ep_dt": 0.1, "solver": "default"}
 
 
 def load_front(path: Path = FRONT) -> dict[str, Any] | None:
@@ -35,7 +35,7 @@ def configuration(scene, preset: str, ep_preset: str | None = None) -> dict[str,
     m = scene.mechanics.as_dict()
     return {"preset": preset, "ep_preset": preset if ep_preset is None else ep_preset, "element": m["element"],
             "model": m["model"], "section_cells": int(m["section_cells"]) if m["model"] == "axisymmetric" else None,
-            "H": float(scene.run.H), "ep_dt": float(scene.ep.dt)}
+            "H": float(scene.run.H), "ep_dt": float(scene.ep.dt), "solver": m["solver"]}
 
 
 def _value(row: Mapping[str, Any], key: str) -> Any:

@@ -12,6 +12,12 @@ predictor and step cutting from it, explicit keyword arguments overriding single
 ``paper``
     the paper-like baseline: full Newton with a fresh MUMPS LU every iteration and every solve to the tight
     tolerances (snes_rtol 1e-9, snes_atol 1e-10 kPa cm^2).
+``chord``
+    modified Newton: as 'default', but a warm re-solve takes the lagged MUMPS LU as the Jacobian (strategy
+    'chord'), so an iteration assembles the residual only, re-factorising when ||R|| contracts by less than 0.5;
+    more iterations, no Jacobian assembly between factorisations. Where the assembly is the cost (the (r, z)
+    section: 2x faster than 'default' on the healthy scene at H = 0.1 s, p_sensor within 1.3e-5 of the peak,
+    docs/model/mechanics.md), it is the faster; the catalogue's healthy scene uses it.
 ``fieldsplit``
     no LU: FGMRES preconditioned by PCFIELDSPLIT (Schur factorisation over u and p; GAMG with the rigid-body
     near-nullspace on the displacement block, the pressure mass matrix / (2 mu) for the Schur complement:
@@ -77,6 +83,10 @@ CONFIGURATIONS: Mapping[str, SolverConfiguration] = MappingProxyType({
         "paper", "full Newton, a fresh MUMPS LU every iteration, every solve to the tight tolerances",
         MappingProxyType(dict(_NEWTON_MUMPS)),
         ReusePolicy(Strategy.NEWTON, resolve_atol=None)),
+    "chord": SolverConfiguration(
+        "chord", "modified Newton on the lagged LU (residual assembly only between factorisations), stopping at "
+        "||R|| < 1e-3 kPa cm^2", MappingProxyType(dict(_NEWTON_MUMPS)),
+        ReusePolicy(Strategy.CHORD, refactor_ratio=0.5, resolve_atol=1e-3)),
     "fieldsplit": SolverConfiguration(
         "fieldsplit", "FGMRES + fieldsplit Schur (GAMG on u, weighted pressure mass on S), no LU",
         MappingProxyType({**_NEWTON_FIELDSPLIT, **_EW}),
