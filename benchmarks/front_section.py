@@ -159,7 +159,47 @@ def table(prov: dict, rows: list[dict]) -> str:
     for key, what in (("lame", "Lame"), ("catheter", "catheter"), ("both", "both readings")):
         picks = ", ".join(f"{int(100 * lv)} %: {fastest(rows, key, lv)}" for lv in (0.01, 0.05, 0.1))
         lines.append(f"* Fastest within a relative L2 error of ({what}) {picks}.")
+    lines += ["", "![run time against HRM error, section reference](../figures/front_section.png)"]
     return "\n".join(lines) + "\n\n" + READING
+
+
+DEFAULT = "f-ax-H0.1-chord"  # the catalogue's healthy
+FIGURE = ROOT / "docs" / "figures" / "front_section.png"
+
+
+def figure(rows: list[dict], path: Path = FIGURE) -> None:
+    """Run time against error, one panel per reading: every variant, the catalogue's default ringed, the 5 % level."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import matplotlib.ticker  # noqa: F401
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.4), constrained_layout=True)
+    for ax, (key, title) in zip(axes, (("lame", "Lame reading"), ("catheter", "catheter reading (replay)"))):
+        for r in rows:
+            if r["cost"] is None:
+                continue
+            section = (r["config"] or {}).get("model") == "axisymmetric"
+            ax.loglog(r["cost"], max(r[key]["rel_l2"], 1e-4), "o" if section else "s",
+                      color="C1" if section else "C0", ms=5)
+            ax.annotate(r["name"], (r["cost"], max(r[key]["rel_l2"], 1e-4)), fontsize=6, xytext=(3, 2),
+                        textcoords="offset points")
+            if r["name"] == DEFAULT:
+                ax.loglog(r["cost"], max(r[key]["rel_l2"], 1e-4), "o", mfc="none", mec="k", ms=13, mew=1.5)
+        ax.axhline(0.05, color="0.6", lw=0.8, ls="--")
+        ax.set_xlabel("wall s per simulated s (2 cores, shared)")
+        ax.set_ylabel("relative L2 error vs the section reference")
+        ax.set_title(title, fontsize=10)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+    axes[0].plot([], [], "s", color="C0", label="3-D mechanics")
+    axes[0].plot([], [], "o", color="C1", label="(r, z) section")
+    axes[0].plot([], [], "o", mfc="none", mec="k", label=f"the default ({DEFAULT})")
+    axes[0].legend(fontsize=7, loc="lower right")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def write_expected(prov: dict, rows: list[dict]) -> None:
@@ -201,11 +241,21 @@ READING = """**Reading.**
 * *Catheter: H decides it.* 25 % at H = 0.4 s, 12 % at 0.2 s, 0.1 % at 0.1 s (n_r = 4 vs 8 hardly matters to
   the wall's motion).
 * *The default.* f-ax-H0.1 (the section, n_r = 4, the EP on fine, H = dt = 0.1 s) is within 5 % in both readings
-  (1 % in neither); with the `chord` solver (f-ax-H0.1-chord: the lagged LU as the Jacobian, the section's cost
+  (within 1 % in the catheter reading only); with the `chord` solver (f-ax-H0.1-chord: the lagged LU as the Jacobian, the section's cost
   being its Jacobian assembly) the same maps to 1e-5 at about half the cost: the fastest configuration within 5 % in
   both readings and the catalogue's `healthy` (`make demo`, `colontwin run healthy` with or without `--quick`). For
   the Lame reading alone, `--H 0.4` (f-ax-H0.4, 3.1 %) is cheaper still. The patch
   scenes have no such reference: the 3-D model is the only one with a patch, and its 3-D rows here are 0.4-1.0 off.
+* *The issue's targets.* (1) Same mesh and element, the default configuration >= 10x faster than 'paper' within
+  0.5 %: not met in 3-D, 2.6x (docs/benchmarks.md, mechanics, re-solve strategies; ~5 Newton iterations a step
+  remain, the active strain moves about one cell per step); the section is ~30x cheaper than quick 3-D P2/P1, but
+  that is another discretisation. (2) The healthy scene, 60 s within 5 % of the reference in under 5 minutes: met
+  for both readings by the default, 2.4 wall s per simulated second here (`make demo`: 149 s of loop, 3 minutes
+  with the set-up), against the reference at the paper's EP step (the EP's own time error is not in it, above).
+  Stretch, real time at 5 %: not met (2.4x; f-ax-H0.4 is 1.8x for the Lame reading alone). (3) P2/P1 3-D on `fine`:
+  not run (MUMPS ~40 GB, fieldsplit/GAMG hours here); for the healthy tube the section reference supersedes it, for
+  the patch scenes it remains the open reference. `default` per simulated second no dearer than quick today: met
+  for the healthy scene (2.4 against ~25 s for 3-D quick P2/P1), not for 3-D meshes (~100 s on `default`).
 """
 
 
@@ -219,6 +269,7 @@ def main() -> int:
     if args.store is not None:
         store(args.store, args.evidence)
     prov, rows = measure()
+    figure(rows)
     MD.write_text(table(prov, rows))
     write_expected(prov, rows)
     log.info("\n%s", MD.read_text())
