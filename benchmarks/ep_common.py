@@ -40,3 +40,16 @@ def write_section(name: str, text: str) -> None:
 def figure_path(name: str) -> Path:
     FIG.mkdir(parents=True, exist_ok=True)
     return FIG / name
+
+
+def cached_run(path: Path, t_end: float, rerun: bool = False) -> dict | None:
+    """The arrays of a recorded run ``path`` (.npz with a time array ``t``) when it reaches ``t_end`` (s) and
+    ``rerun`` is not asked for, else None."""
+    import numpy as np
+
+    if rerun or not path.exists():
+        return None
+    with np.load(path) as d:
+        out = {k: d[k] for k in d.files}
+    return out if float(out["t"][-1]) >= t_end - 1e-9 else None
+

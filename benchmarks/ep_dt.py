@@ -22,7 +22,7 @@ from pathlib import Path
 import dolfinx_solver  # noqa: F401
 
 import numpy as np
-from ep_common import machine, write_section
+from ep_common import cached_run, machine, write_section
 from ep_mesh import T_SKIP, activation_times, shifts
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -34,11 +34,9 @@ log = logging.getLogger("ep_dt")
 def run_ep(preset: str, dt: float, t_end: float, rerun: bool = False) -> dict:
     """The healthy scene's EP on ``preset`` with step ``dt`` (s), warm-up at that dt: t (s), u_s at the sensors."""
     path = OUT / f"{preset}-{dt:g}.npz"
-    if path.exists() and not rerun:
-        with np.load(path) as d:
-            out = {k: d[k] for k in d.files}
-        if float(out["t"][-1]) >= t_end - 1e-9:
-            return out
+    out = cached_run(path, t_end, rerun)
+    if out is not None:
+        return out
     from colontwin import scenes
     from colontwin.geometry import build_preset
     from colontwin.manometry import sensor_z

@@ -29,7 +29,7 @@ from pathlib import Path
 import dolfinx_solver  # noqa: F401
 
 import numpy as np
-from ep_common import figure_path, machine, write_section
+from ep_common import cached_run, figure_path, machine, write_section
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "out" / "ep_mesh"
@@ -41,11 +41,9 @@ def run_ep(preset: str, t_end: float, rerun: bool = False) -> dict:
     """The healthy scene's EP on ``preset`` for ``t_end`` s after the warm-up: t (s), u_s, u_i ring means at the
     sensors (steps x 36), the node count and timings (s)."""
     path = OUT / f"{preset}.npz"
-    if path.exists() and not rerun:
-        with np.load(path) as d:
-            out = {k: d[k] for k in d.files}
-        if float(out["t"][-1]) >= t_end - 1e-9:
-            return out
+    out = cached_run(path, t_end, rerun)
+    if out is not None:
+        return out
     from colontwin import scenes
     from colontwin.geometry import build_preset
     from colontwin.manometry import sensor_z
