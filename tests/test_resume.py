@@ -188,3 +188,22 @@ def test_fmpy_run_killed_then_resumed(reference, tmp_path):
     # a new run was not asked for: --resume refuses a scene or overrides
     r = subprocess.run([*cmd, "run", "healthy_3d", "--resume", str(out)], env=env, capture_output=True, text=True)
     assert r.returncode == 2 and "give no SCENE" in r.stderr
+
+
+def test_resume_extends_a_finished_run(reference, tmp_path):
+    """`--resume DIR --t-end T` continues a run past its end: the rows it had, then the new ones (the wave goes on),
+    the summary's t_end and status say so; a T not beyond the checkpoint is a one-line error (exit 2)."""
+    from colontwin import cli
+
+    out = tmp_path / "longer"
+    shutil.copytree(reference, out)
+    summary = resume_run(out, progress=False, t_end=(STEPS + 2) * H)
+    assert summary["status"] == "completed" and summary["rows"] == STEPS + 2
+    assert summary["t_end_s"] == pytest.approx((STEPS + 2) * H)
+    assert summary["resumed_from"]["step"] == STEPS
+    t, p = _read(out / "hrm_lame.csv")
+    t_ref, p_ref = _read(reference / "hrm_lame.csv")
+    assert np.allclose(t, H * np.arange(1, STEPS + 3)) and np.array_equal(p[:STEPS], p_ref)
+    assert np.all(np.isfinite(p)) and np.abs(p[STEPS:] - p[STEPS - 1]).max() > 1e-3  # new, moving rows
+    assert cli.main(["run", "--resume", str(out), "--t-end", f"{H:g}"]) == 2  # not beyond the last checkpoint
+    assert cli.main(["run", "--resume", str(out), "--set", "run.H=0.8"]) == 2  # other settings are refused

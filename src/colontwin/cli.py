@@ -91,9 +91,16 @@ def _scenes(args: argparse.Namespace) -> int:
 
 def _resume(args: argparse.Namespace):
     """The run of ``--resume DIR`` from its newest intact checkpoint: (name, folder, summary)."""
-    if args.scene is not None or args.sets or args.out is not None:
+    t_ends = [text for text, where in args.sets or [] if where.startswith("--t-end ")]
+    if args.scene is not None or len(t_ends) != len(args.sets or []) or args.out is not None:
         raise UsageError("--resume DIR continues the run in DIR with the scene and settings it was started with; "
-                         "give no SCENE, --set or --out")
+                         "give no SCENE, --set or --out (--t-end T: continue to T instead)")
+    t_end = None
+    if t_ends:
+        try:
+            t_end = float(t_ends[-1].split("=", 1)[1])
+        except ValueError:
+            raise UsageError(f"--t-end {t_ends[-1].split('=', 1)[1]}: not a number") from None
     from colontwin.coupling import checkpoint
     from colontwin.coupling.resume import resume_run
     from colontwin.paths import repo_fmus_dir
@@ -106,9 +113,12 @@ def _resume(args: argparse.Namespace):
     except checkpoint.CheckpointError as exc:
         raise UsageError(f"--resume {out}: {exc}") from None
     log.info("%s: resuming from %s (t = %g s of %g s), preset %s, driver %s", ckpt.run["scene"], ckpt.path.name,
-             ckpt.t, ckpt.run["t_end"], ckpt.run["preset"], ckpt.run["driver"])
+             ckpt.t, ckpt.run["t_end"] if t_end is None else t_end, ckpt.run["preset"], ckpt.run["driver"])
     try:
-        summary = resume_run(out, ckpt, progress=_progress(args), log=args.log, fmu_dir=repo_fmus_dir())
+        summary = resume_run(out, ckpt, progress=_progress(args), log=args.log, fmu_dir=repo_fmus_dir(),
+                             t_end=t_end)
+    except ValueError as exc:
+        raise UsageError(f"--resume {out}: {exc}") from None
     except KeyboardInterrupt as exc:
         raise RunInterrupted(exc, out) from None
     except Exception as exc:
