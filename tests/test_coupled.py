@@ -62,7 +62,7 @@ def test_master_matches_direct_loop_with_the_section(fmus, tmp_path):
         assert np.abs(p_d).max() > 1e-3 and np.max(np.abs(p_m - p_d)) <= 1e-9 * np.abs(p_d).max(), name
     for s in runs.values():
         assert s["status"] == "completed" and s["rows"] == 3 and s["steps"]["mechanics_solves"] == 3
-        assert s["mechanics"]["model"] == "axisymmetric" and s["mechanics"]["section_cells"] == 4
+        assert s["configuration"]["model"] == "axisymmetric" and s["configuration"]["section_cells"] == 4
 
 
 def test_failed_step_is_rolled_back_and_reported(fmus, tmp_path):

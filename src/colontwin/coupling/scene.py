@@ -70,13 +70,6 @@ def two_way_group(lumen, *, H: float, length: float, inner_radius: float, wall_t
     return StrongGroup(("ColonMechanics", "ColonLumen"), Link(*TWO_WAY_LINK), accelerator, describe)
 
 
-def _mechanics(scene: Scene) -> dict:
-    """The mechanics configuration a run states in its summary: element, solver, model (and the section's cells)."""
-    m = scene.mechanics.as_dict()
-    keys = ("element", "solver", "model") + (("section_cells",) if m["model"] == "axisymmetric" else ())
-    return {k: m[k] for k in keys}
-
-
 def inprocess_components(scene: Scene, preset: str = "quick", geometry=None) -> tuple[list, object]:
     """The twin's components in process (stepping order) on ``geometry`` (default: the preset's mesh with the
     scene's patch); returns (steppers, geometry)."""
@@ -158,7 +151,7 @@ def run_scene(scene: Scene, out_dir: str | Path, preset: str = "quick", *, drive
     meta = {"scene": scene.name, "preset": preset, "ep_preset": ep_mesh,
             "driver": "fmpy-master" if driver == "fmpy" else "direct",
             "H_s": scene.run.H, "t_end_s": t_end, "warmup_s": scene.run.warmup,
-            "mechanics": _mechanics(scene),
+            "mechanics": {k: scene.mechanics.as_dict()[k] for k in ("element", "solver")},
             "patch": {"enabled": bool(scene.patch.patch_enabled), "center_z": float(scene.patch_spec().center_z),
                       "r_max": float(scene.patch_spec().r_max)},
             "lumen": scene.section("lumen").as_dict() if has_lumen(scene) else None,
