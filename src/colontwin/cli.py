@@ -15,6 +15,8 @@ import sys
 import traceback
 from pathlib import Path
 
+from colontwin.cli_parser import build_parser
+
 log = logging.getLogger("colontwin.cli")  # not __name__: "__main__" under python -m
 
 
@@ -263,113 +265,6 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0 if all(r.status == "completed" for r in results) else 1
 
 
-class _Set(argparse.Action):
-    """``--set SECTION.KEY=VALUE``, and the shorthands (``--t-end T`` is ``--set run.t_end=T``: ``const``) into one
-    list ``(text, where)`` in command-line order, so the last one given wins."""
-
-    def __call__(self, parser, namespace, values, option_string=None):
-        items = list(getattr(namespace, self.dest, None) or [])
-        if self.const:
-            items.append((f"{self.const}={values}", f"{option_string} {values}"))
-        else:
-            items.append((values, f"--set {values}"))
-        setattr(namespace, self.dest, items)
-
-
-def _common() -> argparse.ArgumentParser:
-    """-v/-q/--debug, accepted before and after the command (SUPPRESS: a later parser does not reset them)."""
-    c = argparse.ArgumentParser(add_help=False)
-    g = c.add_mutually_exclusive_group()
-    g.add_argument("-v", "--verbose", dest="level", action="store_const", const=logging.DEBUG,
-                   default=argparse.SUPPRESS, help="debug messages")
-    g.add_argument("-q", "--quiet", dest="level", action="store_const", const=logging.WARNING,
-                   default=argparse.SUPPRESS, help="warnings and errors only (no progress bar)")
-    c.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
-                   help="show the traceback of an error")
-    return c
-
-
-def _add_set(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--set", dest="sets", action=_Set, default=[], metavar="SECTION.KEY=VALUE",
-                   help="override a scene key (repeatable); VALUE is a TOML scalar: 0.5, true, literal or \"literal\"")
-
-
-def build_parser() -> argparse.ArgumentParser:
-    common = _common()
-    p = argparse.ArgumentParser(prog="colontwin", description=__doc__.splitlines()[0], parents=[common])
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    c = sub.add_parser("check", parents=[common], help="prove the installed stack works")
-    c.set_defaults(func=_check)
-    m = sub.add_parser("mesh", parents=[common], help="build the colon mesh and fibres, write them for ParaView")
-    m.add_argument("--quick", action="store_true", help="the quick preset (same as --preset quick)")
-    m.add_argument("--preset", default=None, choices=["quick", "default", "fine"])
-    m.add_argument("--r-max", dest="r_max", type=float, default=None, help="patch axial semi-axis (cm)")
-    m.add_argument("--no-patch", dest="no_patch", action="store_true", help="a tube without the patch")
-    m.add_argument("--out", default="out/mesh", help="output folder")
-    m.set_defaults(func=_mesh)
-    s = sub.add_parser("scenes", parents=[common], help="list the scene catalogue, or show one scene resolved",
-                       description="Without SCENE: the catalogue (name, description). With SCENE: every section and "
-                       "value that would run, as TOML; '# *' marks what the scene or a --set changed.")
-    s.add_argument("scene", nargs="?", default=None, metavar="SCENE", help="catalogue name or TOML file")
-    _add_set(s)
-    s.set_defaults(func=_scenes)
-    r = sub.add_parser("run", parents=[common],
-                       help="run a scene (catalogue name or TOML file) and write the HRM outputs",
-                       description="Runs a scene: the twin (run.mode 'coupled', or 'ep_only': EP alone) through the "
-                       "FMI master or in process, or a study of the paper's appendices (run.mode "
-                       "'conduction_velocity', 'calibration_uniaxial', 'calibration_inflation'), which runs its "
-                       "solver in process without any FMU (--driver does not apply; --quick takes the study's "
-                       "quick_* settings) and writes CSVs, figures and summary.json.")
-    r.add_argument("scene", nargs="?", default=None, metavar="SCENE", help="catalogue name or TOML file")
-    r.add_argument("--resume", default=None, metavar="DIR",
-                   help="continue the run in DIR from its newest intact checkpoint, with the scene, overrides, "
-                   "preset and driver it was started with (no SCENE, --set or --out)")
-    r.add_argument("--quick", action="store_true", help="the quick preset (same as --preset quick)")
-    r.add_argument("--preset", default="default", choices=["quick", "default", "fine"])
-    _add_set(r)
-    for flag, key, metavar, what in (("--t-end", "t_end", "T", "simulated time after warm-up (s)"),
-                                     ("--H", "H", "H", "communication step (s)"),
-                                     ("--warmup", "warmup", "W", "EP-only warm-up before coupling (s)")):
-        r.add_argument(flag, dest="sets", action=_Set, const=f"run.{key}", metavar=metavar,
-                       help=f"{what}; same as --set run.{key}={metavar}")
-    r.add_argument("--out", default=None, help="output folder (default out/SCENE)")
-    r.add_argument("--driver", default=None, choices=["fmpy", "direct"],
-                   help="fmpy: the FMI master (default); direct: the same loop in process; a study always runs in "
-                   "process (fmpy: with a note)")
-    r.add_argument("--log", action="store_true", help="FMU logging on")
-    r.add_argument("--fields", action="store_true",
-                   help="also write u_s and the displacement for ParaView (out/fields/*.bp, ADIOS2 VTX)")
-    r.add_argument("--no-progress", dest="no_progress", action="store_true", help="no progress bar")
-    r.set_defaults(func=_run)
-    cm = sub.add_parser("compare", parents=[common], help="HRM metrics and maps of runs side by side",
-                       description="Events, amplitude, duration, velocity (and a patch's effect against the first "
-                       "run) of each run in OUT/compare.md; maps and differences to the first run in OUT/compare.png.")
-    cm.add_argument("runs", nargs="+", metavar="SCENE_OR_DIR", help="run folder, or scene name (its folder out/SCENE)")
-    cm.add_argument("--reading", default="catheter", choices=["catheter", "lame"],
-                   help="catheter: hrm.csv of a run with a lumen (default); lame: the Lame estimate")
-    cm.add_argument("--out", default="out/compare", help="output folder (default out/compare)")
-    cm.add_argument("--t-min", dest="t_min", type=float, default=None,
-                   help="analyse t >= T_MIN s (default: all rows but the first, the start-up transient)")
-    cm.set_defaults(func=_compare)
-    w = sub.add_parser("sweep", parents=[common], help="run several scenes concurrently; DIR/sweep.md tabulates "
-                       "their peak pressures", description="Each SCENE runs as 'colontwin run SCENE --out DIR/NAME' "
-                       "with the same preset, driver and overrides, one per worker; a failed run is reported and the "
-                       "others go on. Exit status 1 when any failed.")
-    w.add_argument("scenes", nargs="+", metavar="SCENE", help="catalogue names or TOML files")
-    w.add_argument("--workers", type=int, default=None, metavar="W",
-                   help="scenes run at a time (default: as many as scenes, at most the CPU count)")
-    w.add_argument("--quick", action="store_true", help="the quick preset (same as --preset quick)")
-    w.add_argument("--preset", default="default", choices=["quick", "default", "fine"])
-    w.add_argument("--driver", default="fmpy", choices=["fmpy", "direct"])
-    _add_set(w)
-    for flag, key, metavar in (("--t-end", "t_end", "T"), ("--H", "H", "H"), ("--warmup", "warmup", "W")):
-        w.add_argument(flag, dest="sets", action=_Set, const=f"run.{key}", metavar=metavar,
-                       help=f"same as --set run.{key}={metavar}, for every scene")
-    w.add_argument("--out", default="out/sweep", metavar="DIR", help="output folder (default out/sweep)")
-    w.set_defaults(func=_sweep)
-    return p
-
-
 class _Formatter(logging.Formatter):
     """``colontwin: message``; warnings and errors say so: ``colontwin: warning: message``."""
 
@@ -404,6 +299,10 @@ def _fail(kind: str, exc: BaseException, debug: bool) -> None:
     print(f"colontwin: {kind}: {' '.join(str(exc).split())}", file=sys.stderr)
 
 
+#: the commands by name (colontwin.cli_parser.build_parser: ``args.command``)
+COMMANDS = {"check": _check, "mesh": _mesh, "scenes": _scenes, "run": _run, "compare": _compare, "sweep": _sweep}
+
+
 def main(argv: list[str] | None = None) -> int:
     from colontwin.scenes import SceneError
 
@@ -412,7 +311,7 @@ def main(argv: list[str] | None = None) -> int:
     debug = getattr(args, "debug", False)
     configure_logging(getattr(args, "level", logging.INFO))
     try:
-        return int(args.func(args) or 0)
+        return int(COMMANDS[args.command](args) or 0)
     except (SceneError, UsageError) as exc:
         _fail("error", exc, debug)
         return 2
