@@ -145,3 +145,28 @@ def test_healthy_is_the_section_and_healthy_3d_the_same_tube_in_3d():
         assert run_preset(h, preset) == "fine" and ep_preset(h, run_preset(h, preset)) is None
         assert run_preset(h3, preset) == preset
     assert run_preset(scenes.load("healthy", {"ep": {"mesh_preset": "same"}}), "quick") == "quick"
+
+
+def test_fmus_of_healthy_carry_the_eps_mesh(monkeypatch):
+    """build_fmus.py / ensure_fmus for the healthy scene on any preset bake the EP's mesh (fine), as `colontwin run`
+    runs it, and no second EP mesh (nothing to transfer)."""
+    import colontwin.geometry
+    from colontwin.twin.specs import colon_specs
+
+    asked = []
+
+    class Built(Exception):
+        pass
+
+    def build_preset(name, patch=None):
+        asked.append(name)
+        raise Built
+
+    monkeypatch.setattr(colontwin.geometry, "build_preset", build_preset)
+    for preset in ("quick", "default"):
+        with pytest.raises(Built):
+            colon_specs("fmus", preset, scenes.load("healthy"))
+    with pytest.raises(Built):
+        colon_specs("fmus", "quick", scenes.load("healthy_3d"))
+    assert asked == ["fine", "fine", "quick"]
+

@@ -92,9 +92,11 @@ def n_profile(scene) -> int:
 
 
 def colon_specs(adapters: str | Path, preset: str = "quick", scene=None) -> list[FmuSpec]:
-    """The specs of the twin's FMUs for a geometry ``preset`` and optional ``scene`` (its patch shape);
-    ``adapters``: the folder holding ``ColonEP.py`` and ``ColonMechanics.py``."""
+    """The specs of the twin's FMUs for a geometry ``preset`` (with the section mechanics the EP's,
+    :func:`run_preset`, as ``colontwin run`` does) and optional ``scene`` (its patch shape); ``adapters``: the
+    folder holding ``ColonEP.py`` and ``ColonMechanics.py``."""
     from colontwin.geometry import PatchSpec, build_preset
+    preset = run_preset(scene, preset)
     patch = scene.patch_spec() if scene is not None else PatchSpec()
     geometry = build_preset(preset, patch=patch)
     resources = {"colon.msh": Path(geometry.msh_path), "colon.json": Path(geometry.msh_path).with_suffix(".json")}
