@@ -1,11 +1,13 @@
 """The healthy scene's front against the axisymmetric reference: the (r, z) section model converged in its own mesh
 (docs/benchmarks.md, axisymmetric mechanics: n_r = 8 is 1.5 % from 16) with the EP on the `fine` mesh.
 
-    .venv/bin/colontwin run healthy --preset fine --H 0.05 --t-end 20 --driver direct --set ep.dt=0.05 \\
-        --set run.max_halvings=0 --set mechanics.model=axisymmetric --set mechanics.section_cells=8 \\
-        --set run.checkpoint_every=0 --out out/reference_ax_dt0.05
-    .venv/bin/python benchmarks/front_section.py --store out/reference_ax_dt0.05 \\
-        --evidence out/reference_ax out/reference_ax_H0.1     # -> benchmarks/reference/healthy_section
+    SEC="--driver direct --set mechanics.model=axisymmetric --set mechanics.section_cells=8 --set run.checkpoint_every=0"
+    .venv/bin/colontwin run healthy_3d --preset fine --H 0.1 --t-end 20 $SEC --out out/reference_ax_H0.1  # reference
+    .venv/bin/colontwin run healthy_3d --preset fine --H 0.2 --t-end 20 $SEC --out out/reference_ax       # evidence: H
+    .venv/bin/colontwin run healthy_3d --preset fine --H 0.05 --t-end 20 --set ep.dt=0.05 --set run.max_halvings=0 \\
+        $SEC --out out/reference_ax_dt0.05                                                      # evidence: EP dt
+    .venv/bin/python benchmarks/front_section.py --store out/reference_ax_H0.1 [--commit SHA] \\
+        --evidence out/reference_ax out/reference_ax_dt0.05   # -> benchmarks/reference/healthy_section
     .venv/bin/python benchmarks/front_section.py              # -> docs/benchmarks/front_section.md, front.json
 
 Every variant of benchmarks/front.py found completed in out/front/<name> and the 3-D reference
@@ -20,7 +22,10 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
+import platform
 import shutil
+import subprocess
 import sys
 from pathlib import Path
 
@@ -42,7 +47,7 @@ def _maps(run: Path, s: dict) -> dict:
     return {"lame": read_map(run / "hrm_lame.csv"), "catheter": catheter_replay(run, s)}
 
 
-def store(run: Path, evidence: list[Path]) -> None:
+def store(run: Path, evidence: list[Path], commit: str | None = None) -> None:
     """Store the finished section run ``run`` as benchmarks/reference/healthy_section (maps, profile, provenance),
     with the distance of each run in ``evidence`` (coarser runs of the same scene) to it."""
     s = json.loads((run / "summary.json").read_text())
@@ -58,7 +63,10 @@ def store(run: Path, evidence: list[Path]) -> None:
                                   "configuration", "driver", "wall_s", "steps")}
     prov.update(loop_s=loop_seconds(s), model="axisymmetric", section_cells=config.get("section_cells", 8),
                 ep_dt=config.get("ep_dt", s["t_end_s"] / s["steps"]["ep_steps"]), evidence={},
-                note="the EP on the preset's 3-D mesh; the mechanics on the (r, z) section")
+                note="the EP on the preset's 3-D mesh; the mechanics on the (r, z) section",
+                commit=commit or subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True,
+                                                text=True).stdout.strip(),
+                machine=f"{platform.machine()}, {os.cpu_count()} cores (shared), Python {platform.python_version()}")
     for other in evidence:
         so = json.loads((other / "summary.json").read_text())
         c = so.get("configuration", {})
@@ -264,10 +272,11 @@ def main() -> int:
     ap.add_argument("--store", type=Path, help="store this finished section run as the reference, then tabulate")
     ap.add_argument("--evidence", type=Path, nargs="*", default=[],
                     help="with --store: coarser runs whose distance to the reference is recorded")
+    ap.add_argument("--commit", help="with --store: the commit the run was made at (default HEAD)")
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO, format="[front_section] %(message)s")
     if args.store is not None:
-        store(args.store, args.evidence)
+        store(args.store, args.evidence, args.commit)
     prov, rows = measure()
     figure(rows)
     MD.write_text(table(prov, rows))
