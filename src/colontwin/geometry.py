@@ -334,11 +334,11 @@ class _GmshSession:
         return False
 
 
-def _write_mesh(params: dict, msh_path: Path) -> None:
-    """Mesh with gmsh and write ``msh_path`` and its parameter JSON atomically (concurrent builders are safe)."""
+def _write_mesh(params: dict, msh_path: Path, build=None) -> None:
+    """Mesh with ``build(params)`` (default: the tetrahedral colon), write ``msh_path`` and its JSON atomically."""
     msh_path.parent.mkdir(parents=True, exist_ok=True)
     with _GmshSession():
-        _build_model(params)
+        (build or _build_model)(params)
         fd, tmp = tempfile.mkstemp(suffix=".msh", dir=msh_path.parent)
         os.close(fd)
         try:

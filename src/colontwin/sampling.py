@@ -4,9 +4,9 @@ Sensors (HRM rings, EP probes) sample fields at fixed points of the reference co
 run; locating the points and tabulating the basis is done once in :class:`PointSampler`, after which every sample is
 one sparse matrix-vector product over the Function's local array.
 
-Simplex meshes with straight (degree-1) or curved (degree-2) cells and Lagrange spaces without dof transformations
-(P1, P2) are supported, which is what the colon solvers use; anything else raises ``NotImplementedError``. On curved
-cells the reference coordinates come from the coordinate element's Newton pull-back, once per point.
+Simplex or hexahedral meshes with straight (degree-1) or curved (degree-2) cells and Lagrange spaces without dof
+transformations (P1, P2, Q1, Q2) are supported, which is what the colon solvers use; anything else raises
+``NotImplementedError``. On curved and hexahedral cells the reference coordinates come from the coordinate element's Newton pull-back, once per point.
 
 A point inside several cells (on a shared facet or edge, within the collision tolerance) reads the mean of those
 cells' values: for a continuous field the same value, for a discontinuous (DG) one the facet average, which does not
@@ -124,7 +124,7 @@ class PointSampler:
         gdofs = mesh.geometry.dofmaps[0][cells]  # (nevals, ngeom)
         X = mesh.geometry.x[gdofs]  # (nevals, ngeom, 3)
         tdim = mesh.topology.dim
-        if cmap.degree == 1:  # invert the affine map of each cell
+        if cmap.degree == 1 and mesh.topology.cell_type.name in ("triangle", "tetrahedron"):  # affine: invert it
             J = np.transpose(X[:, 1:tdim + 1, :tdim] - X[:, :1, :tdim], (0, 2, 1))  # (nevals, gdim, tdim)
             ref = np.linalg.solve(J, (x[:, :tdim] - X[:, 0, :tdim])[..., None])[..., 0]
         else:

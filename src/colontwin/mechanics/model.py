@@ -98,11 +98,14 @@ class MechanicsModel:
         self.element = mech.element
         self.tags = dict(TAGS)
         k = 2 if self.element == "P2P1" else 1
+        # Q2 hexahedra (the layered wall) need 3 x 3 x 3 Gauss points (degree 4): 2 x 2 x 2 leaves zero-energy modes
+        hexes = mesh.topology.cell_type == dolfinx.mesh.CellType.hexahedron
         if quadrature_degree is None:
-            quadrature_degree = int(mech.quadrature_degree) or (3 if k == 2 else 2)
+            quadrature_degree = int(mech.quadrature_degree) or (2 if k == 1 else 4 if hexes else 3)
         self.quadrature_degree = int(quadrature_degree)
-        if self.quadrature_degree < 1:
-            raise ValueError("quadrature_degree must be >= 1")
+        if self.quadrature_degree < (4 if hexes and k == 2 else 1):
+            raise ValueError(f"quadrature_degree must be >= {4 if hexes and k == 2 else 1} here, got "
+                             f"{self.quadrature_degree}")
 
         # --- spaces and unknowns ------------------------------------------------------------------------------
         self.V_u = fem.functionspace(mesh, ("Lagrange", k, (3,)))

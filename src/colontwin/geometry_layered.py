@@ -1,0 +1,301 @@
+"""The colon wall layered through its thickness: curved 27-node hexahedra (Q2 geometry), n_r cells through the wall.
+
+The inner surface is meshed once in 2-D, in the unrolled plane (s, z) with s = r_i phi the arc length at r_i, where
+the patch outline of :mod:`colontwin.geometry` is an exact ellipse (semi-axes r_min along s, r_max along z): gmsh
+meshes the periodic rectangle [s_c - pi r_i, s_c + pi r_i] x [0, L] with that ellipse embedded, in quadrangles
+(Frontal-Delaunay for quads + Blossom full-quad recombination) of second order (9 nodes; the ellipse's mid-edge nodes
+lie on the ellipse), graded by the distance to the patch as the tetrahedral mesh is (``patch_mesh_size`` inside
+and within ``refine_margin`` of the patch, growing linearly to ``mesh_size`` over 2 mesh_size). The quadrangles are
+then extruded radially through the wall in ``n_r`` layers with a layer interface at the patch's deep face
+r_i + h, and every node (s, z, r) of the extrusion is placed by the exact map
+
+    x = r cos(s / r_i), y = r sin(s / r_i), z,
+
+so the cylinders and the patch's radially ruled lateral face are those of the tetrahedral mesh, up to the Q2
+interpolation of this map. ``aspect`` stretches the cells circumferentially (the 2-D mesh is made isotropic in
+(s / aspect, z)): the healthy tube's fields vary along z, not around it.
+
+The mesh is a discrete gmsh model (hexahedron27 cells, quadrangle9 facets) written to a ``.msh`` file, cached and
+read back like :func:`colontwin.geometry.build_colon`'s (the same tags, cache directory, ``load_colon`` and node
+order), so fibres, mechanics, sensors and the EP transfers take it unchanged. Lengths in cm.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+from pathlib import Path
+from typing import Any, Mapping
+
+import dolfinx_solver  # noqa: F401  (must precede dolfinx / petsc4py)
+
+import gmsh
+import numpy as np
+from mpi4py import MPI
+
+from colontwin import geometry as _g
+from colontwin.geometry import TAGS, ColonGeometry, PatchSpec
+
+log = logging.getLogger(__name__)
+
+#: Bumped whenever the layered construction changes (part of the cache key with geometry.GEOMETRY_VERSION).
+LAYERED_VERSION = 1
+
+#: Layered presets of the paper's tube: in-plane size (cm), cells through the wall, circumferential aspect, and the
+#: tetrahedral preset the EP runs on when the scene says ``[ep] mesh_preset = 'same'`` (the EP is not run on hexes).
+LAYERED_PRESETS: dict[str, dict[str, Any]] = {
+    "layered_quick": {"mesh_size": 0.5, "n_r": 2, "aspect": 2.0, "ep": "quick"},
+    "layered": {"mesh_size": 0.25, "n_r": 4, "aspect": 2.0, "ep": "default"},
+}
+
+# gmsh hexahedron27 nodes as (quadrangle9 node, radial level 0/1/2 of the layer): vertices 0-7, edges (0,1) (0,3)
+# (0,4) (1,2) (1,5) (2,3) (2,6) (3,7) (4,5) (4,7) (5,6) (6,7), faces (0,1,2,3) (0,1,4,5) (0,3,4,7) (1,2,5,6)
+# (2,3,6,7) (4,5,6,7), centre; quadrangle9: vertices 0-3, edges (0,1) (1,2) (2,3) (3,0), centre
+_HEX27 = [(0, 0), (1, 0), (2, 0), (3, 0), (0, 2), (1, 2), (2, 2), (3, 2),
+          (4, 0), (7, 0), (0, 1), (5, 0), (1, 1), (6, 0), (2, 1), (3, 1), (4, 2), (7, 2), (5, 2), (6, 2),
+          (8, 0), (4, 1), (7, 1), (5, 1), (6, 1), (8, 2), (8, 1)]
+# a lateral quadrangle9 facet from a 3-node boundary line (a, b, m) of the 2-D mesh: (line node, level)
+_SIDE9 = [(0, 0), (1, 0), (1, 2), (0, 2), (2, 0), (1, 1), (2, 2), (0, 1), (2, 1)]
+
+
+def layer_radii(inner_radius: float, wall_thickness: float, n_r: int, patch_thickness: float | None) -> np.ndarray:
+    """The n_r + 1 layer interfaces (cm) from r_i to r_o: uniform, except that with a patch of thickness h < wall
+    one interface is r_i + h and the layers are uniform within [r_i, r_i + h] (round(n_r h / w) of them, at least
+    one) and within [r_i + h, r_o]."""
+    ri, w, n = float(inner_radius), float(wall_thickness), int(n_r)
+    if n < 1:
+        raise ValueError(f"parameter 'n_r' must be a positive integer, got {n_r!r}")
+    h = patch_thickness
+    if h is None or h >= w:
+        return ri + w * np.linspace(0.0, 1.0, n + 1)
+    if n < 2:
+        raise ValueError("parameter 'n_r' must be >= 2 with a patch thinner than the wall (a layer interface at "
+                         "the patch's deep face)")
+    n_in = min(max(1, round(n * h / w)), n - 1)
+    return np.concatenate([ri + h * np.linspace(0.0, 1.0, n_in + 1), ri + h + (w - h) * np.linspace(0.0, 1.0,
+                                                                                          n - n_in + 1)[1:]])
+
+
+def _parameters(length, inner_radius, wall_thickness, mesh_size, patch, patch_mesh_size, refine_margin, n_r,
+                aspect) -> dict:
+    params = _g._parameters(length, inner_radius, wall_thickness, mesh_size, patch, patch_mesh_size, refine_margin,
+                            geometry_order=2)
+    if isinstance(n_r, bool) or int(n_r) != n_r or n_r < 1:
+        raise ValueError(f"parameter 'n_r' must be a positive integer, got {n_r!r}")
+    aspect = _g._positive("aspect", aspect)
+    h = params["patch"]["thickness"] if params["patch"] else None
+    layer_radii(params["inner_radius"], params["wall_thickness"], int(n_r), h)  # validates n_r against the patch
+    params.update(mesh_type="layered", n_r=int(n_r), aspect=aspect, layered_version=LAYERED_VERSION)
+    return params
+
+
+def _surface_mesh(params: dict) -> dict:
+    """The 2-D quadrangle9 mesh of the unrolled inner surface: node (s, z) by tag (periodic copies merged), the
+    quadrangles (gmsh node tags), whether each lies in the patch, and the 3-node lines of z = 0 and z = L."""
+    occ = gmsh.model.occ
+    L, ri, ms, a = params["length"], params["inner_radius"], params["mesh_size"], params["aspect"]
+    patch = PatchSpec(**params["patch"]) if params["patch"] else None
+    s_c = ri * math.radians(patch.center_angle) if patch else 0.0
+    width = 2.0 * math.pi * ri / a  # the scaled plane: sigma = s / aspect
+    sig0 = s_c / a - 0.5 * width
+    rect = occ.addRectangle(sig0, 0.0, 0.0, width, L)
+    disk = None
+    if patch is not None:
+        rx, ry = patch.r_min / a, patch.r_max
+        disk = occ.addDisk(s_c / a, patch.center_z, 0.0, max(rx, ry), min(rx, ry))
+        if ry > rx:
+            occ.rotate([(2, disk)], s_c / a, patch.center_z, 0.0, 0.0, 0.0, 1.0, math.pi / 2)
+        out, out_map = occ.fragment([(2, rect)], [(2, disk)])
+        occ.synchronize()
+        patch_surfaces = {t for _, t in out_map[1]}
+    else:
+        occ.synchronize()
+        patch_surfaces = set()
+    tol = 1e-7 * max(L, width)
+
+    def curves_at(x=None, y=None):
+        found = []
+        for _, c in gmsh.model.getEntities(1):
+            x0, y0, _, x1, y1, _ = gmsh.model.getBoundingBox(1, c)
+            if x is not None and abs(x0 - x) < tol and abs(x1 - x) < tol:
+                found.append(c)
+            if y is not None and abs(y0 - y) < tol and abs(y1 - y) < tol:
+                found.append(c)
+        return found
+
+    left, right = curves_at(x=sig0), curves_at(x=sig0 + width)
+    if len(left) != 1 or len(right) != 1:
+        raise RuntimeError("layered mesh: the seam of the unrolled surface is not one curve on each side")
+    translation = [1, 0, 0, width, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]
+    gmsh.model.mesh.setPeriodic(1, right, left, translation)
+    fields = gmsh.model.mesh.field
+    if patch is not None:
+        hp, margin = params["patch_mesh_size"], params["refine_margin"]
+        ellipse = [c for _, c in gmsh.model.getBoundary([(2, t) for t in patch_surfaces], oriented=False)]
+        dist = fields.add("Distance")
+        fields.setNumbers(dist, "CurvesList", ellipse)
+        fields.setNumber(dist, "Sampling", 400)
+        thr = fields.add("Threshold")  # the rule of the tetrahedral mesh (colontwin.geometry)
+        for key, value in {"InField": dist, "SizeMin": hp, "SizeMax": ms, "DistMin": margin,
+                           "DistMax": margin + 2.0 * ms}.items():
+            fields.setNumber(thr, key, value)
+        const = fields.add("MathEval")
+        fields.setString(const, "F", repr(hp))
+        inside = fields.add("Restrict")
+        fields.setNumber(inside, "InField", const)
+        fields.setNumbers(inside, "SurfacesList", sorted(patch_surfaces))
+        both = fields.add("Min")
+        fields.setNumbers(both, "FieldsList", [thr, inside])
+        fields.setAsBackgroundMesh(both)
+    for name, value in {
+        "Mesh.MeshSizeFromPoints": 0, "Mesh.MeshSizeFromCurvature": 0, "Mesh.MeshSizeExtendFromBoundary": 0,
+        "Mesh.MeshSizeMax": ms, "Mesh.MeshSizeMin": 0.0, "Mesh.Algorithm": 8, "Mesh.RecombineAll": 1,
+        "Mesh.RecombinationAlgorithm": 3, "Mesh.RandomSeed": 1, "Mesh.ElementOrder": 2, "Mesh.SecondOrderLinear": 0,
+        "Mesh.HighOrderOptimize": 0, "Mesh.SaveAll": 0,
+    }.items():
+        gmsh.option.setNumber(name, value)
+    gmsh.model.mesh.generate(2)
+
+    tags, coords, _ = gmsh.model.mesh.getNodes()
+    xy = {int(t): (a * c[0], c[1]) for t, c in zip(tags, np.asarray(coords).reshape(-1, 3))}
+    master = {}
+    for c in right:
+        _, slaves, masters, _ = gmsh.model.mesh.getPeriodicNodes(1, c, includeHighOrderNodes=True)
+        master.update({int(s): int(m) for s, m in zip(slaves, masters)})
+    quads, in_patch = [], []
+    for _, surf in gmsh.model.getEntities(2):
+        types, _, nodes = gmsh.model.mesh.getElements(2, surf)
+        for t, n in zip(types, nodes):
+            if t != 10:
+                raise RuntimeError(f"layered mesh: the surface mesh has elements of gmsh type {t}, not quadrangle9 "
+                                   "(full-quad recombination failed)")
+            q = np.asarray(n, dtype=np.int64).reshape(-1, 9)
+            quads.append(q)
+            in_patch.append(np.full(q.shape[0], surf in patch_surfaces))
+    quads, in_patch = np.concatenate(quads), np.concatenate(in_patch)
+    ends = {}
+    for key, z in (("proximal", 0.0), ("distal", L)):
+        lines = []
+        for c in curves_at(y=z):
+            types, _, nodes = gmsh.model.mesh.getElements(1, c)
+            lines += [np.asarray(n, dtype=np.int64).reshape(-1, 3) for t, n in zip(types, nodes) if t == 8]
+        ends[key] = np.concatenate(lines)
+    # orientation: counter-clockwise quadrangles in (s, z) give right-handed (s, z, r) hexahedra
+    p = np.array([xy[int(t)] for t in quads[:, :3].ravel()]).reshape(-1, 3, 2)
+    p[..., 0] = np.where(p[..., 0] - p[:, :1, 0] > 0.5 * a * width, p[..., 0] - a * width, p[..., 0])
+    p[..., 0] = np.where(p[..., 0] - p[:, :1, 0] < -0.5 * a * width, p[..., 0] + a * width, p[..., 0])
+    d1, d2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 1]
+    cross = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+    flip = cross < 0
+    quads[flip] = quads[flip][:, [0, 3, 2, 1, 7, 6, 5, 4, 8]]
+    remap = np.vectorize(lambda t: master.get(int(t), int(t)), otypes=[np.int64])
+    return {"xy": xy, "quads": quads, "quads_merged": remap(quads), "in_patch": in_patch,
+            "ends": {k: remap(v) for k, v in ends.items()}}
+
+
+def _extrude(params: dict, surface: dict) -> dict:
+    """Hexahedron27 cells (node tags 1..N), their tags, the quadrangle9 facets by tag and the node coordinates."""
+    ri, w = params["inner_radius"], params["wall_thickness"]
+    patch = params["patch"]
+    radii = layer_radii(ri, w, params["n_r"], patch["thickness"] if patch else None)
+    levels = np.empty(2 * radii.size - 1)  # the Q2 levels: interfaces and layer midpoints
+    levels[0::2], levels[1::2] = radii, 0.5 * (radii[:-1] + radii[1:])
+    n_levels = levels.size
+    quads, merged = surface["quads"], surface["quads_merged"]
+    uniq = np.unique(merged)
+    index = {int(t): i for i, t in enumerate(uniq)}  # 2-D node -> column
+    node_id = lambda cols, lev: cols * n_levels + lev + 1  # noqa: E731  (gmsh tags from 1)
+    s_z = np.array([surface["xy"][int(t)] for t in uniq])
+    S, Lv = np.meshgrid(s_z[:, 0], levels, indexing="ij")
+    Z = np.repeat(s_z[:, 1], n_levels).reshape(-1, n_levels)
+    x = np.stack([Lv * np.cos(S / ri), Lv * np.sin(S / ri), Z], axis=-1).reshape(-1, 3)
+    cols = np.vectorize(index.get, otypes=[np.int64])(merged)
+    qn, lev = np.array([q for q, _ in _HEX27]), np.array([l for _, l in _HEX27])
+    hexes, cell_tag = [], []
+    h_patch = patch["thickness"] if patch else 0.0
+    for k in range(radii.size - 1):
+        hexes.append(node_id(cols[:, qn], 2 * k + lev))
+        in_p = surface["in_patch"] & (radii[k + 1] <= ri + h_patch + 1e-9 * w)
+        cell_tag.append(np.where(in_p, TAGS["patch"], TAGS["tissue"]))
+    facets = {"inner": node_id(cols, 0), "outer": node_id(cols, n_levels - 1)}
+    sn, sl = np.array([q for q, _ in _SIDE9]), np.array([l for _, l in _SIDE9])
+    for key, lines in surface["ends"].items():
+        lcols = np.vectorize(index.get, otypes=[np.int64])(lines)
+        facets[key] = np.concatenate([node_id(lcols[:, sn], 2 * k + sl) for k in range(radii.size - 1)])
+    del quads
+    return {"x": x, "hexes": np.concatenate(hexes), "cell_tag": np.concatenate(cell_tag), "facets": facets}
+
+
+def _write_model(mesh: dict) -> None:
+    """The extruded mesh as a discrete gmsh model: one volume per cell tag, one surface per facet tag."""
+    x, hexes, cell_tag = mesh["x"], mesh["hexes"], mesh["cell_tag"]
+    used = np.unique(hexes)
+    gmsh.model.addDiscreteEntity(3, 1)
+    gmsh.model.mesh.addNodes(3, 1, used, x[used - 1].ravel())
+    next_tag = 1
+    names = {v: k for k, v in TAGS.items()}
+    for vol, tag in enumerate((TAGS["tissue"], TAGS["patch"]), start=1):
+        cells = hexes[cell_tag == tag]
+        if not cells.size:
+            continue
+        if vol != 1:
+            gmsh.model.addDiscreteEntity(3, vol)
+        gmsh.model.mesh.addElementsByType(vol, 12, np.arange(next_tag, next_tag + cells.shape[0]), cells.ravel())
+        next_tag += cells.shape[0]
+        gmsh.model.addPhysicalGroup(3, [vol], tag, names[tag])
+    for surf, key in enumerate(("inner", "outer", "proximal", "distal"), start=1):
+        f = mesh["facets"][key]
+        gmsh.model.addDiscreteEntity(2, surf)
+        gmsh.model.mesh.addElementsByType(surf, 10, np.arange(next_tag, next_tag + f.shape[0]), f.ravel())
+        next_tag += f.shape[0]
+        gmsh.model.addPhysicalGroup(2, [surf], TAGS[key], key)
+
+
+def _build_model(params: dict) -> None:
+    """Mesh the unrolled inner surface, extrude it and leave the hexahedral mesh as the current gmsh model."""
+    surface = _surface_mesh(params)
+    gmsh.model.remove()
+    gmsh.model.add(f"colontwin-layered-{os.getpid()}")
+    _write_model(_extrude(params, surface))
+    gmsh.option.setNumber("Mesh.Binary", 1)
+
+
+def build_layered(length: float = 50.0, inner_radius: float = 2.5, wall_thickness: float = 0.5,
+                  mesh_size: float = 0.5, patch: PatchSpec | Mapping[str, Any] | None = None,
+                  comm: MPI.Comm = MPI.COMM_WORLD, cache_dir: str | Path | None = None, *, n_r: int = 4,
+                  aspect: float = 1.0, patch_mesh_size: float | None = None,
+                  refine_margin: float | None = None) -> ColonGeometry:
+    """The colon segment (cm) as curved hexahedra, ``n_r`` layers through the wall (a layer interface at the
+    patch's deep face), in-plane size ``mesh_size`` along z and ``aspect`` x mesh_size around (cm), refined to
+    ``patch_mesh_size`` at the patch as in :func:`colontwin.geometry.build_colon`; cached like it (the key hashes
+    every parameter, the gmsh version and both construction versions). Invalid input raises ValueError naming the
+    parameter."""
+    params = _parameters(length, inner_radius, wall_thickness, mesh_size, patch, patch_mesh_size, refine_margin,
+                         n_r, aspect)
+    root = Path(cache_dir) if cache_dir is not None else _g.default_cache_dir()
+    msh_path = root / f"layered-{_g._cache_key(params)}.msh"
+    error = None
+    if comm.rank == 0 and not (msh_path.exists() and msh_path.with_suffix(".json").exists()):
+        log.info("meshing the layered colon (mesh_size=%g, n_r=%d, aspect=%g) into %s", params["mesh_size"],
+                 params["n_r"], params["aspect"], msh_path)
+        try:
+            _g._write_mesh(params, msh_path, _build_model)
+        except Exception as e:  # re-raised on every rank
+            error = e
+    error = comm.bcast(error, root=0)
+    if error is not None:
+        raise error
+    return _g.load_colon(msh_path, comm)
+
+
+def build_layered_preset(name: str, patch: PatchSpec | Mapping[str, Any] | None = PatchSpec(),
+                         comm: MPI.Comm = MPI.COMM_WORLD, cache_dir: str | Path | None = None) -> ColonGeometry:
+    """The paper's tube at a layered preset (:data:`LAYERED_PRESETS`)."""
+    spec = {k: v for k, v in LAYERED_PRESETS[name].items() if k != "ep"}
+    return build_layered(patch=patch, comm=comm, cache_dir=cache_dir, **spec)
+
+
+def ep_preset_of(name: str) -> str | None:
+    """The tetrahedral preset the EP runs on for the layered preset ``name`` (None: ``name`` is not layered)."""
+    return LAYERED_PRESETS[name]["ep"] if name in LAYERED_PRESETS else None

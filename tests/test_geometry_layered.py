@@ -1,0 +1,109 @@
+"""colontwin.geometry_layered: the wall as curved hexahedra in layers through the thickness: patch volume, tags,
+the layer interface at the patch's deep face, the cache, validation, and the fibres on it."""
+
+import importlib
+import math
+
+import dolfinx_solver  # noqa: F401
+
+import dolfinx
+import numpy as np
+import pytest
+import ufl
+
+from colontwin import geometry_layered as GL
+from colontwin.geometry import TAGS, PatchSpec
+
+fibres_module = importlib.import_module("colontwin.fibres" if importlib.util.find_spec("colontwin.fibres")
+                                        else "colontwin.fibers")
+
+RI, W, L = 2.5, 0.5, 50.0
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("meshes")
+
+
+@pytest.fixture(scope="module")
+def layered(cache):
+    """The paper's tube and patch, 1 cm cells (patch 0.3 cm), 3 layers through the wall (2 in the patch)."""
+    return GL.build_layered(mesh_size=1.0, n_r=3, patch=PatchSpec(), cache_dir=cache)
+
+
+def _integrals(geom, integrand_fn, measure="dx"):
+    m = geom.mesh
+    tags = geom.cell_tags if measure == "dx" else geom.facet_tags
+    d = ufl.Measure(measure, domain=m, subdomain_data=tags, metadata={"quadrature_degree": 6})
+    return lambda tag=None: dolfinx.fem.assemble_scalar(dolfinx.fem.form(integrand_fn(m) * (d if tag is None
+                                                                                           else d(tag))))
+
+
+def test_cells_are_curved_hexahedra(layered):
+    m = layered.mesh
+    assert m.topology.cell_type == dolfinx.mesh.CellType.hexahedron and m.geometry.cmaps[0].degree == 2
+    D = dolfinx.fem.functionspace(m, ("DG", 0))
+    detJ = dolfinx.fem.Function(D)
+    detJ.interpolate(dolfinx.fem.Expression(ufl.JacobianDeterminant(m), D.element.interpolation_points))
+    assert detJ.x.array.min() > 0.0  # right-handed (s, z, r) cells, none folded
+    r = np.hypot(m.geometry.x[:, 0], m.geometry.x[:, 1])
+    radii = GL.layer_radii(RI, W, 3, 0.3)
+    assert np.allclose(radii, [2.5, 2.65, 2.8, 3.0])  # an interface at the patch's deep face r_i + h
+    levels = np.sort(np.concatenate([radii, 0.5 * (radii[1:] + radii[:-1])]))
+    assert np.abs(r[:, None] - levels[None, :]).min(axis=1).max() < 1e-12  # every node on its exact cylinder
+
+
+def test_patch_volume_and_tags(layered):
+    vol = _integrals(layered, lambda m: dolfinx.fem.Constant(m, 1.0))
+    exact = PatchSpec().volume(RI)
+    assert abs(vol(TAGS["patch"]) / exact - 1) < 1e-4  # measured 1e-6 (Q2 geometry of the ellipse and cylinders)
+    assert abs(vol() / (math.pi * ((RI + W) ** 2 - RI**2) * L) - 1) < 1e-4
+    assert abs(vol(TAGS["tissue"]) + vol(TAGS["patch"]) - vol()) < 1e-9
+    area = _integrals(layered, lambda m: dolfinx.fem.Constant(m, 1.0), "ds")
+    for key, exact_area in (("inner", 2 * math.pi * RI * L), ("outer", 2 * math.pi * (RI + W) * L),
+                            ("proximal", math.pi * ((RI + W) ** 2 - RI**2)),
+                            ("distal", math.pi * ((RI + W) ** 2 - RI**2))):
+        assert abs(area(TAGS[key]) / exact_area - 1) < 1e-4, key
+    # every boundary facet carries exactly one tag, and only boundary facets are tagged
+    m = layered.mesh
+    m.topology.create_connectivity(2, 3)
+    boundary = np.sort(dolfinx.mesh.exterior_facet_indices(m.topology))
+    assert np.array_equal(np.sort(layered.facet_tags.indices), boundary)
+    assert set(np.unique(layered.cell_tags.values)) == {TAGS["tissue"], TAGS["patch"]}
+    # the patch cells are the cells whose midpoint lies in the patch set (ellipse in (phi, z), r_i <= r <= r_i + h)
+    mid = dolfinx.mesh.compute_midpoints(m, 3, np.arange(m.topology.index_map(3).size_local, dtype=np.int32))
+    p = PatchSpec()
+    phi = np.arctan2(mid[:, 1], mid[:, 0])
+    ell = ((mid[:, 2] - p.center_z) / p.r_max) ** 2 + (RI * phi / p.r_min) ** 2
+    inside = np.hypot(mid[:, 0], mid[:, 1]) < RI + p.thickness
+    tagged = np.zeros(mid.shape[0], bool)
+    tagged[layered.cell_tags.find(TAGS["patch"])] = True
+    assert not np.any(tagged & ~inside) and not np.any(tagged & (ell > 1.2))
+    assert not np.any(~tagged & inside & (ell < 0.8))
+
+
+def test_cache_and_validation(cache, layered):
+    again = GL.build_layered(mesh_size=1.0, n_r=3, patch=PatchSpec(), cache_dir=cache)
+    assert again.msh_path == layered.msh_path and again.msh_path.name.startswith("layered-")
+    assert GL.build_layered(length=2.0, mesh_size=1.0, n_r=2, cache_dir=cache).msh_path != layered.msh_path
+    with pytest.raises(ValueError, match="n_r"):
+        GL.build_layered(mesh_size=1.0, n_r=1, patch=PatchSpec(), cache_dir=cache)  # no interface at r_i + h
+    with pytest.raises(ValueError, match="n_r"):
+        GL.build_layered(mesh_size=1.0, n_r=0, cache_dir=cache)
+    with pytest.raises(ValueError, match="aspect"):
+        GL.build_layered(mesh_size=1.0, aspect=-1.0, cache_dir=cache)
+    assert GL.ep_preset_of("layered") in ("quick", "default", "fine") and GL.ep_preset_of("quick") is None
+
+
+def test_fibres_unit_and_orthogonal(layered):
+    f = fibres_module.compute_fibres(layered)
+    vec = {k: getattr(f, k).x.array.reshape(-1, 3) for k in ("n_l", "n_c", "n_r", "n_d1", "n_d2")}
+    for k, v in vec.items():
+        assert np.abs(np.linalg.norm(v, axis=1) - 1).max() < 1e-12, k
+    for a, b in (("n_l", "n_c"), ("n_l", "n_r"), ("n_c", "n_r")):
+        assert np.abs(np.sum(vec[a] * vec[b], axis=1)).max() < 1e-12, (a, b)
+    # and they are the tube's directions (P1 on the Q2 geometry): n_l = e_z, n_r = e_r
+    X = f.n_l.function_space.tabulate_dof_coordinates()
+    e_r = np.c_[X[:, :2] / np.hypot(X[:, 0], X[:, 1])[:, None], np.zeros(len(X))]
+    assert np.abs(vec["n_l"][:, 2]).min() > 1 - 1e-4  # measured 6e-6 (an angle of 3e-3 rad at the patch)
+    assert np.sum(vec["n_r"] * e_r, axis=1).min() > 0.999
