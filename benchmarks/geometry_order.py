@@ -26,7 +26,7 @@ import numpy as np
 
 from colontwin import geometry as G
 from colontwin.ep import EPSolver
-from colontwin.fibers import compute_fibres
+from colontwin.fibres import compute_fibres
 from colontwin.manometry import Manometry, sensor_z
 from colontwin.mechanics import MechanicsSolver, analytic
 

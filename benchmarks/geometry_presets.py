@@ -28,7 +28,7 @@ from matplotlib.collections import PolyCollection  # noqa: E402
 
 from colontwin import geometry as G  # noqa: E402
 from colontwin.export import summary  # noqa: E402
-from colontwin.fibers import compute_fibres  # noqa: E402
+from colontwin.fibres import compute_fibres  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 FIG = ROOT / "docs" / "figures"

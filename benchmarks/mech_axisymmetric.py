@@ -34,7 +34,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from mech_resolve import H, wave  # noqa: E402
 
-from colontwin.fibers import compute_fibres  # noqa: E402
+from colontwin.fibres import compute_fibres  # noqa: E402
 from colontwin.geometry import build_preset  # noqa: E402
 from colontwin.manometry import Manometry, sensor_z  # noqa: E402
 from colontwin.mechanics import MechanicsSolver  # noqa: E402

@@ -34,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from mech_calibration import update_section  # noqa: E402
 from mech_resolve import REFERENCE, H, Variant, configure, wave  # noqa: E402
 
-from colontwin.fibers import compute_fibres  # noqa: E402
+from colontwin.fibres import compute_fibres  # noqa: E402
 from colontwin.geometry import build_preset  # noqa: E402
 from colontwin.manometry import Manometry, sensor_z  # noqa: E402
 from colontwin.mechanics import MechanicsSolver  # noqa: E402
@@ -147,7 +147,7 @@ def maxrss_mb() -> float:
 def memory_child(config: str, preset: str, resolves: int) -> dict:
     """One configuration in this (fresh) process: peak RSS (MB) after the geometry, after the solver's construction
     and after a cold solve + ``resolves`` re-solves of the wave; wall times (s)."""
-    from colontwin.fibers import compute_fibres
+    from colontwin.fibres import compute_fibres
     from colontwin.geometry import build_preset
     from colontwin.mechanics import MechanicsSolver
 

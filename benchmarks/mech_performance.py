@@ -115,7 +115,7 @@ def front():
 
 def zeta_sweep_quick():
     """P1/P1 on the quick preset under uniform activation: sensor p_i and the range of the solid pressure."""
-    from colontwin.fibers import compute_fibres
+    from colontwin.fibres import compute_fibres
     from colontwin.geometry import build_preset
     from colontwin.manometry import sensor_z
 
@@ -135,7 +135,7 @@ def zeta_sweep_quick():
 
 
 def presets(names):
-    from colontwin.fibers import compute_fibres
+    from colontwin.fibres import compute_fibres
     from colontwin.geometry import build_preset
     from colontwin.manometry import sensor_z
 

@@ -29,7 +29,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from mech_calibration import update_section  # noqa: E402
 
-from colontwin.fibers import compute_fibres  # noqa: E402
+from colontwin.fibres import compute_fibres  # noqa: E402
 from colontwin.geometry import build_preset  # noqa: E402
 from colontwin.manometry import (
     Manometry,  # noqa: E402

@@ -13,7 +13,7 @@ Thin adapter, no physics. Interface (1-based flattened blocks, nodes in the mesh
   the stations: a follower load on the inner wall added to p0);
 * parameters: the mechanics group (Table tm, Table 2, p0 (tunable), zeta_stab, activation, element, solver: the
   named solver configuration; model: 'full' (3-D on the baked mesh) or 'axisymmetric' (the (r, z) section of the
-  baked tube with section_cells through the wall, ``colontwin.twin.axisymmetric``: same blocks, one rank, no
+  baked tube with section_cells through the wall, ``colontwin.twin.section``: same blocks, one rank, no
   patch)) and the patch group (patch_enabled, mu_patch, alpha_patch_factor) of ``colontwin.parameters``;
 * constants: ``n_nodes``, ``length``, ``inner_radius``, ``wall_thickness``, ``patch_center_z``, ``sensor_z[1..36]``,
   ``preset``;

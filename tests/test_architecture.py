@@ -15,7 +15,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src" / "colontwin"
-COLON = ("geometry", "fibers", "ep", "mechanics", "manometry", "lumen", "parameters", "sampling", "scenes",
+COLON = ("geometry", "geometry_layered", "fibres", "ep", "mechanics", "manometry", "lumen", "parameters", "sampling", "scenes",
          "coupling", "twin", "export", "fieldio", "cli")
 
 

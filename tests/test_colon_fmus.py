@@ -239,7 +239,7 @@ def test_mechanics_fmu_axisymmetric_is_the_section_component(fmus, geometry, wav
     and its state rolls back exactly."""
     from colontwin.lumen import cell_centres
     from colontwin.manometry import sensor_z
-    from colontwin.twin.axisymmetric import AxisymmetricMechanicsComponent
+    from colontwin.twin.section import AxisymmetricMechanicsComponent
 
     scene = scenes.load("healthy_3d", {"mechanics": {**MECH, "model": "axisymmetric"}})
     params = scene.mechanics_params()

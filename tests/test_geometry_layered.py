@@ -1,7 +1,6 @@
 """colontwin.geometry_layered: the wall as curved hexahedra in layers through the thickness: patch volume, tags,
 the layer interface at the patch's deep face, the cache, validation, and the fibres on it."""
 
-import importlib
 import math
 
 import dolfinx_solver  # noqa: F401
@@ -11,11 +10,9 @@ import numpy as np
 import pytest
 import ufl
 
+from colontwin import fibres as fibres_module
 from colontwin import geometry_layered as GL
 from colontwin.geometry import TAGS, PatchSpec
-
-fibres_module = importlib.import_module("colontwin.fibres" if importlib.util.find_spec("colontwin.fibres")
-                                        else "colontwin.fibers")
 
 RI, W, L = 2.5, 0.5, 50.0
 

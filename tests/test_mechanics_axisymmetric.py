@@ -208,7 +208,7 @@ def test_component_revolves_the_section():
     as its P1 interpolant, the displacement block is (u_r cos, u_r sin, u_z) of the section at each node's (R, Z)."""
     from types import SimpleNamespace
 
-    from colontwin.twin.axisymmetric import AxisymmetricMechanicsComponent
+    from colontwin.twin.section import AxisymmetricMechanicsComponent
 
     mesh, _ = structured_tube(RI, RO, L_WAVE, 1, 16, 12)
     geo = SimpleNamespace(mesh=mesh, inner_radius=RI, outer_radius=RO, length=L_WAVE)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 geometry = pytest.importorskip("colontwin.geometry")
-fibers = pytest.importorskip("colontwin.fibers")
+fibres = pytest.importorskip("colontwin.fibres")
 
 from colontwin.manometry import Manometry, sensor_z  # noqa: E402
 from colontwin.mechanics import MechanicsSolver, analytic  # noqa: E402
@@ -16,7 +16,7 @@ from colontwin.mechanics import MechanicsSolver, analytic  # noqa: E402
 @pytest.fixture(scope="module")
 def quick_inflated():
     geo = geometry.build_preset("quick")
-    fib = fibers.compute_fibres(geo)
+    fib = fibres.compute_fibres(geo)
     p0 = 0.05
     s = MechanicsSolver.from_geometry(geo, fib, {"element": "P2P1", "p0": p0, "patch_enabled": False})
     rep = s.solve(np.zeros(s.V_us.dofmap.index_map.size_local))

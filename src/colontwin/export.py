@@ -23,7 +23,7 @@ import dolfinx.io
 import ufl
 from mpi4py import MPI
 
-from colontwin.fibers import compute_fibres
+from colontwin.fibres import compute_fibres
 from colontwin.geometry import TAGS, ColonGeometry, PatchSpec, build_preset, patch_cells
 
 

@@ -85,7 +85,7 @@ def inprocess_components(scene: Scene, preset: str = "quick", geometry=None) -> 
     z = sensor_z(geo.length)
     mechanics_class = MechanicsComponent
     if scene.mechanics.model == "axisymmetric":  # the (r, z) section model (scenes without a patch)
-        from colontwin.twin.axisymmetric import AxisymmetricMechanicsComponent as mechanics_class
+        from colontwin.twin.section import AxisymmetricMechanicsComponent as mechanics_class
     z_profile = cell_centres(geo.length, n_profile(scene)) if has_lumen(scene) else None
     made = [("ColonEP", lambda: ep_component(scene, geo, preset, patch_enabled=scene.patch.patch_enabled,
                                              warmup=scene.run.warmup, sensor_z=z)),

@@ -9,7 +9,7 @@ This module solves for it on the section [r_i, r_o] x [0, L] (cm; mesh coordinat
 * F in the orthonormal (r, theta, z) basis, F = [[1 + u_r,R, 0, u_r,Z], [0, 1 + u_r / R, 0], [u_z,R, 0, 1 + u_z,Z]],
   the test gradient of the same form, the measure 2 pi R dR dZ (forces per whole ring: kPa cm^2);
 * the 3-D constitutive law and active strain unchanged (:func:`colontwin.mechanics.energy.first_piola`,
-  :func:`colontwin.mechanics.kinematics.active_deformation_gradient` on 3x3 UFL tensors, constant fibre frame),
+  :func:`colontwin.mechanics.active_strain.active_deformation_gradient` on 3x3 UFL tensors, constant fibre frame),
   the MECHANICS parameters as ``fem.Constant`` (:class:`colontwin.mechanics.model.MechanicsModel`'s machinery);
 * roller ends (u_z = 0 on Z = 0, L; no rigid mode remains) or clamped ends, the follower load p0 (+ p_lumen(Z)) on
   the inner surface R = r_i by Nanson's formula.
@@ -37,8 +37,8 @@ from petsc4py import PETSc
 from colontwin.geometry import TAGS
 from colontwin.manometry.lame import lame_pressure
 from colontwin.mechanics.activation import gamma, ufl_ops
+from colontwin.mechanics.active_strain import active_deformation_gradient
 from colontwin.mechanics.energy import FAMILIES, Material, cauchy, fibre_directions, first_piola
-from colontwin.mechanics.kinematics import active_deformation_gradient
 from colontwin.mechanics.model import MechanicsModel, constant_names
 from colontwin.mechanics.solver import MechanicsSolver
 from colontwin.sampling import PointSampler

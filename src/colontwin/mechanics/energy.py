@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import ufl
 
-from colontwin.mechanics.kinematics import unit
+from colontwin.mechanics.active_strain import unit
 
 
 @dataclass

@@ -30,9 +30,9 @@ from petsc4py import PETSc
 from colontwin.geometry import TAGS
 from colontwin.mechanics import bcs as _bcs
 from colontwin.mechanics.activation import gamma, gamma_max, ufl_ops
+from colontwin.mechanics.active_strain import active_deformation_gradient
 from colontwin.mechanics.energy import FAMILIES, Material, cauchy, fibre_directions, first_piola
 from colontwin.mechanics.forms import residual_forms, stabilisation
-from colontwin.mechanics.kinematics import active_deformation_gradient
 from colontwin.mpi import global_max, global_min
 from colontwin.parameters import MECHANICS, PATCH, resolve
 

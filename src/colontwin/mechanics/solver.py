@@ -117,7 +117,7 @@ class MechanicsSolver:
     def from_geometry(cls, geometry, fibres=None, params: Mapping | None = None, **kw) -> "MechanicsSolver":
         """Solver on a ``colontwin.geometry.ColonGeometry``; fibres default to ``compute_fibres(geometry, theta)``."""
         if fibres is None:
-            from colontwin.fibers import compute_fibres
+            from colontwin.fibres import compute_fibres
 
             theta = split_params(params)[0].theta
             fibres = compute_fibres(geometry, theta=theta)

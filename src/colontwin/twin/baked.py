@@ -111,14 +111,14 @@ def ep_component(comm=None, buffers: Mapping[str, np.ndarray] | None = None, *, 
 def mechanics_component(comm=None, buffers: Mapping[str, np.ndarray] | None = None, *, msh: str,
                         params: Mapping[str, Any], sensor_z, z_profile=None, lumen_load: bool = False):
     """ColonMechanics' factory: :class:`colontwin.twin.components.MechanicsComponent` on the mesh ``msh``, or with
-    ``params['model'] = 'axisymmetric'`` :class:`colontwin.twin.axisymmetric.AxisymmetricMechanicsComponent` on the
+    ``params['model'] = 'axisymmetric'`` :class:`colontwin.twin.section.AxisymmetricMechanicsComponent` on the
     (r, z) section of its tube (the same blocks at ``msh``'s nodes; one rank)."""
     from colontwin.twin.components import MechanicsComponent
 
     kw = {"sensor_z": np.asarray(sensor_z, dtype=float), "lumen_load": bool(lumen_load), "buffers": buffers,
           "z_profile": None if z_profile is None else np.asarray(z_profile, dtype=float)}
     if dict(params).get("model", "full") == "axisymmetric":
-        from colontwin.twin.axisymmetric import AxisymmetricMechanicsComponent
+        from colontwin.twin.section import AxisymmetricMechanicsComponent
 
         if comm is not None and comm.size > 1:
             raise ValueError("ColonMechanics with model = 'axisymmetric' runs on one rank (ranks = 1): the (r, z) "

@@ -190,7 +190,7 @@ class MechanicsComponent(MechanicsDelegate, BlockComponent):
     ``z_profile`` (cm): the lumen stations where ``r_profile`` is sampled; ``lumen_load`` (two-way coupling): the
     input ``p_lumen_profile`` (kPa at those stations) is a follower pressure on the inner surface, linear in the
     reference z between the stations, added to p0 (:meth:`colontwin.mechanics.model.MechanicsModel.set_lumen_pressure`).
-    ``fibres``: the fibre field (default: computed from the geometry, ``colontwin.fibers``)."""
+    ``fibres``: the fibre field (default: computed from the geometry, ``colontwin.fibres``)."""
 
     def __init__(self, geometry, params: Mapping[str, Any], *, sensor_z: np.ndarray,
                  z_profile: np.ndarray | None = None, lumen_load: bool = False, fibres=None,
@@ -201,7 +201,7 @@ class MechanicsComponent(MechanicsDelegate, BlockComponent):
         z_profile = np.zeros(0) if z_profile is None else np.asarray(z_profile, dtype=float)
         if lumen_load and not z_profile.size:
             raise ValueError("parameter 'lumen_load' needs the lumen stations 'z_profile'")
-        if params.get("model", "full") != "full":  # the section: colontwin.twin.axisymmetric
+        if params.get("model", "full") != "full":  # the section: colontwin.twin.section
             raise ValueError(f"mechanics.model = {params['model']!r} is not the 3-D MechanicsComponent's")
         self.mech = MechanicsSolver.from_geometry(geometry, fibres, dict(params), lumen_load=bool(lumen_load))
         n = self.mech.V_us.dofmap.index_map.size_global

@@ -1,4 +1,4 @@
-"""colontwin.fibers: rule-based fibres against the analytic directions of a straight tube (Appendix C)."""
+"""colontwin.fibres: rule-based fibres against the analytic directions of a straight tube (Appendix C)."""
 
 import math
 
@@ -10,7 +10,7 @@ import pytest
 import ufl
 
 from colontwin import geometry as G
-from colontwin.fibers import compute_fibres
+from colontwin.fibres import compute_fibres
 
 THETA = 39.5
 NAMES = ("n_l", "n_c", "n_r", "n_d1", "n_d2")
