@@ -26,15 +26,14 @@ class ColonEP(ComponentSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        from colontwin.parameters import EP, PATCH
-        from colontwin.scenes import RUN
+        from colontwin.parameters import EP, PATCH, WARMUP
         from colontwin.twin.baked import BakedMesh
         from colontwin.twin.components import ep_interface
 
         self.baked = BakedMesh(self)
         self.register_parameters(EP, group="ep")
         self.register_parameters({"patch_enabled": PATCH["patch_enabled"]}, group="patch")
-        self.register_parameters({"warmup": RUN["warmup"]}, group="init")
+        self.register_parameters({"warmup": WARMUP}, group="init")
         self.register_ranks()
         self.register_interface(ep_interface(self.baked.n_nodes))
 

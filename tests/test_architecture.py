@@ -1,7 +1,12 @@
-"""The layering of docs/architecture (../shared/ARCHITECTURE.md): a generic FMI layer, no import cycles, lint clean.
+"""The layering of docs/architecture (../shared/ARCHITECTURE.md): a generic FMI layer, the layer rules, no import
+cycles, lint clean.
 
 * Importing every module of ``colontwin.fmi`` in a fresh interpreter imports no module of the colon (physics,
   scenes, coupling, the twin's FMUs): the FMI plumbing is generic.
+* The layer rules, on every import (module level and inside functions): physics (:data:`PHYSICS`) imports none of
+  coupling, the twin, scenes, fmi or the face; the twin (``colontwin.twin`` and the adapters ``fmus/*.py``) does not
+  import scenes; coupling imports nothing of the face (:data:`FACE`) and of physics only what its run pipeline
+  needs (:data:`COUPLING_PHYSICS`, each with its reason).
 * No import cycle among colontwin's modules, counting imports at module level and inside functions.
 * ``ruff check`` (configuration in pyproject.toml) finds nothing.
 """
@@ -15,8 +20,24 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src" / "colontwin"
-COLON = ("geometry", "geometry_layered", "fibres", "ep", "mechanics", "manometry", "lumen", "parameters", "sampling", "scenes",
-         "coupling", "twin", "export", "fieldio", "cli")
+COLON = ("geometry", "geometry_layered", "fibres", "ep", "mechanics", "manometry", "lumen", "parameters", "sampling",
+         "scenes", "coupling", "twin", "export", "cli", "cli_parser", "compare", "sweep")
+
+#: the layers by top-level name under colontwin (``paths``, ``mpi`` and ``errors`` sit below them all)
+PHYSICS = ("geometry", "geometry_layered", "fibres", "ep", "mechanics", "lumen", "manometry", "parameters", "sampling")
+FACE = ("cli", "cli_parser", "compare", "sweep", "export")
+#: the physics that colontwin.coupling may import, and what for
+COUPLING_PHYSICS = {
+    "colontwin.geometry": "the in-process backend's mesh (build_preset) and the ParaView writer's (load_colon)",
+    "colontwin.manometry": "the sensors' z (sensor_z) the recorder and the EP-only run write at",
+    "colontwin.manometry.hrm": "the recorder's HRM maps",
+    "colontwin.lumen": "the lumen stations (cell_centres) the recorder writes at",
+    "colontwin.lumen.analytic": "the two-way policy's gain and stiffness (tube_two_way_gain, softest_wall_modulus)",
+    "colontwin.parameters": "the lumen group's coupling settings (resolve)",
+    "colontwin.ep.entrainment": "the EP-only run's entrainment summary",
+    "colontwin.ep.cv_study": "coupling.study, the conduction-velocity study (studies leave coupling: issue 21, item 2)",
+    "colontwin.mechanics.calibration": "coupling.study, the calibration studies (the same)",
+}
 
 
 def _modules() -> dict[str, Path]:
@@ -63,6 +84,45 @@ def test_fmi_layer_imports_nothing_of_the_colon():
     colon = sorted(m for m in loaded if m.split(".")[1:2] and m.split(".")[1] in COLON)
     assert colon == [], f"colontwin.fmi imports colon modules: {colon}"
     assert "dolfinx" not in proc.stdout
+
+
+def _top(module: str) -> str:
+    return module.split(".")[1] if module.count(".") else ""
+
+
+def _graph() -> dict[str, set[str]]:
+    mods = _modules()
+    return {m: _imports(p, m, set(mods)) for m, p in mods.items()}
+
+
+def _adapter_imports() -> dict[str, set[str]]:
+    """The colontwin modules each FMU adapter (``fmus/*.py``) imports (the most specific known module)."""
+    known = set(_modules())
+    return {f"fmus/{p.name}": _imports(p, f"fmus.{p.stem}", known) for p in sorted((ROOT / "fmus").glob("*.py"))}
+
+
+def test_physics_imports_no_layer_above():
+    above = ("coupling", "twin", "scenes", "fmi", *FACE)
+    bad = [f"{m} -> {n}" for m, deps in _graph().items() if _top(m) in PHYSICS for n in sorted(deps)
+           if _top(n) in above]
+    assert not bad, "physics imports a layer above it: " + "; ".join(bad)
+
+
+def test_twin_does_not_import_scenes():
+    found = {m: deps for m, deps in _graph().items() if _top(m) == "twin"} | _adapter_imports()
+    assert len(found) > 3
+    bad = [f"{m} -> {n}" for m, deps in found.items() for n in sorted(deps) if _top(n) == "scenes"]
+    assert not bad, "the twin imports scenes (it reads what the caller resolved): " + "; ".join(bad)
+
+
+def test_coupling_imports_no_face_and_only_the_physics_it_needs():
+    graph = {m: deps for m, deps in _graph().items() if _top(m) == "coupling"}
+    face = [f"{m} -> {n}" for m, deps in graph.items() for n in sorted(deps) if _top(n) in FACE]
+    assert not face, "coupling imports the face: " + "; ".join(face)
+    physics = {n for deps in graph.values() for n in deps if _top(n) in PHYSICS}
+    extra = sorted(physics - set(COUPLING_PHYSICS))
+    assert not extra, (f"coupling imports physics beyond COUPLING_PHYSICS: {extra} (call it through the twin's "
+                       "components, or add it there with its reason)")
 
 
 def test_no_import_cycles():

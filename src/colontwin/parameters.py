@@ -188,6 +188,11 @@ LUMEN = _table(
           lo=1, kind="int"),
 )
 
+#: The EP-only entrainment before coupling: a run setting (``[run] warmup``, ``colontwin.scenes.RUN``) that ColonEP
+#: also declares (FMU parameter ``warmup``), defined once here, below both.
+WARMUP = Param("warmup", 550.0, "s", "EP-only run before coupling (the paper entrains the ICC for 550 s); cached on "
+               "disk, keyed by mesh and EP parameters", lo=0)
+
 GROUPS: dict[str, dict[str, Param]] = {"ep": EP, "mechanics": MECHANICS, "patch": PATCH, "lumen": LUMEN}
 
 

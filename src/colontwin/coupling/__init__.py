@@ -3,7 +3,8 @@
 * :mod:`.loop` - the loop: components in order, block links, rollback and halving, timings (nothing of FMI or
   of the colon);
 * :mod:`.fmpy_backend` - FMUs of an SSP package through fmpy; :mod:`.inprocess` - block components in process;
-* :mod:`.recorder` - hrm.csv, radii.csv, summary.json, the maps;
+* :mod:`.recorder` - hrm.csv, radii.csv, summary.json, the maps; :mod:`.paraview` - the fields for ParaView
+  (``--fields``);
 * :mod:`.scene` - :func:`run_scene`: a scene through either backend.
 """
 

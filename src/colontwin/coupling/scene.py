@@ -38,18 +38,22 @@ def two_way_group(lumen, *, H: float, length: float, inner_radius: float, wall_t
     at the stations (kPa), accelerated as ``acceleration`` says, to ``coupling_tol`` (relative) or ``coupling_atol``
     (kPa, RMS over the stations) within ``coupling_max_iter`` evaluations. The first update of a step is relaxed by
     omega0 = 1 / (1 + g) (at most the accelerator's default: IQN-ILS 0.1, Aitken 0.5; 'none' is plain
-    Gauss-Seidel, omega = 1), g the estimated Gauss-Seidel gain (:func:`colontwin.lumen.analytic.two_way_gain`): a
-    first IQN-ILS update of 0.1 overshoots into an inadmissible wall when g is large (eta = 100 Pa s, H = 0.4 s)."""
+    Gauss-Seidel, omega = 1), g the estimated Gauss-Seidel gain of the tube
+    (:func:`colontwin.lumen.analytic.tube_two_way_gain`): a first IQN-ILS update of 0.1 overshoots into an
+    inadmissible wall when g is large (eta = 100 Pa s, H = 0.4 s)."""
     import math
 
     from colontwin.coupling.acceleration import IQNILS, Aitken, Relaxation
-    from colontwin.lumen.analytic import thick_wall_stiffness, two_way_gain
+    from colontwin.lumen.analytic import tube_two_way_gain
     from colontwin.parameters import resolve
     from colontwin.twin.specs import TWO_WAY_LINK
 
     lum = resolve("lumen", lumen)
-    k = thick_wall_stiffness(mu, inner_radius, inner_radius + wall_thickness)
-    gain = two_way_gain(lum.viscosity, H, length, inner_radius, k)
+
+    def gain_at(H: float) -> float:
+        return tube_two_way_gain(lum.viscosity, H, length, inner_radius, wall_thickness, mu)
+
+    gain = gain_at(H)
     kinds = {"iqn-ils": (IQNILS, 0.1), "aitken": (Aitken, 0.5), "none": (Relaxation, 1.0)}
     kind, omega_default = kinds[lum.acceleration]
     omega0 = omega_default if lum.acceleration == "none" else min(omega_default, 1.0 / (1.0 + gain))
@@ -62,7 +66,7 @@ def two_way_group(lumen, *, H: float, length: float, inner_radius: float, wall_t
                     divergence=1e3)
 
     def describe(H: float, reason: str) -> str:
-        g = two_way_gain(lum.viscosity, H, length, inner_radius, k)
+        g = gain_at(H)
         return (f"two-way lumen coupling ({lum.acceleration}) did not converge at viscosity = {lum.viscosity:g} Pa s, "
                 f"H = {H:g} s (estimated gain g = {g:.3g}) within coupling_max_iter = {lum.coupling_max_iter} "
                 f"({reason}). {TWO_WAY_LIMIT}")
@@ -197,15 +201,16 @@ def run_scene(scene: Scene, out_dir: str | Path, preset: str = "quick", *, drive
     writer = None
     try:
         if fields and root:
-            from colontwin.fieldio import FieldWriter
+            from colontwin.coupling.paraview import FieldWriter
 
             writer = FieldWriter(msh, out_dir / ("fields" if resume is None else f"fields_from_step{resume.step}"))
         strong = None
         if two_way(scene):
-            mech = scene.mechanics_params()
-            mu = min(mech["mu"], mech["mu_patch"]) if mech["patch_enabled"] else mech["mu"]
+            from colontwin.lumen.analytic import softest_wall_modulus
+
             strong = two_way_group(scene.section("lumen").as_dict(), H=scene.run.H, length=length,
-                                   inner_radius=radius, wall_thickness=wall, mu=mu)
+                                   inner_radius=radius, wall_thickness=wall,
+                                   mu=softest_wall_modulus(scene.mechanics_params()))
         loop = CoupledLoop(components, links, max_halvings=scene.run.max_halvings, stats=rec, strong=strong)
         if resume is not None:
             resume.restore(loop)

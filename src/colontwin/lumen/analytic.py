@@ -14,13 +14,15 @@
   (the wavelength means of (1 + phi sin)^-2 and ^-4). Units: cm, s, kPa, viscosity in Pa s.
 * ``two_way_gain``: the amplification of plain Gauss-Seidel (wall, then lumen) on the slowest pressure mode of a
   tube with open ends, g = 16 eta L^2 / (pi^2 r^3 H k), with the thick-wall stiffness ``thick_wall_stiffness``
-  (docs/model/coupling.md, 'Two-way coupling').
+  (docs/model/coupling.md, 'Two-way coupling'); ``tube_two_way_gain`` for the twin's tube, its wall as soft as
+  ``softest_wall_modulus`` says (what the two-way coupling policy, ``colontwin.coupling.scene.two_way_group``, reads).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from typing import Any
 
 import numpy as np
 from scipy.integrate import cumulative_simpson
@@ -96,3 +98,19 @@ def two_way_gain(viscosity: float, H: float, length: float, radius: float, stiff
     stiffness k in kPa/cm. Plain iteration converges only for g < 1."""
     eta = float(viscosity) * PA_S_TO_KPA_S
     return 16.0 * eta * length**2 / (math.pi**2 * radius**3 * H * stiffness)
+
+
+def softest_wall_modulus(mechanics: Mapping[str, Any]) -> float:
+    """The matrix stiffness mu (kPa) of the wall's softest material, from the merged mechanics and patch parameters
+    (``mu``, ``mu_patch``, ``patch_enabled``): the patch's ``mu_patch`` where the patch has its own properties and
+    is softer, else the host's ``mu``. The softest wall gives the largest two-way gain (an upper bound)."""
+    return min(mechanics["mu"], mechanics["mu_patch"]) if mechanics["patch_enabled"] else mechanics["mu"]
+
+
+def tube_two_way_gain(viscosity: float, H: float, length: float, inner_radius: float, wall_thickness: float,
+                      mu: float) -> float:
+    """:func:`two_way_gain` of a thick tube of ``length``, ``inner_radius`` and ``wall_thickness`` (cm) with matrix
+    stiffness ``mu`` (kPa): the stiffness k = :func:`thick_wall_stiffness` (mu, r_i, r_i + wall); viscosity in
+    Pa s, H in s."""
+    k = thick_wall_stiffness(mu, inner_radius, inner_radius + wall_thickness)
+    return two_way_gain(viscosity, H, length, inner_radius, k)

@@ -14,21 +14,16 @@ import difflib
 from typing import Any
 
 from colontwin import parameters
-from colontwin.parameters import Param, _table
+from colontwin.errors import SceneError
+from colontwin.parameters import WARMUP, Param, _table
 from colontwin.scenes.studies import STUDIES
-
-
-class SceneError(ValueError):
-    """Bad scene input (file, key, value or run settings); the message names where and which key."""
-
 
 # Coupled-run settings: one definition, read by the master, the direct loop and the CLI.
 RUN = _table(
     Param("t_end", 60.0, "s", "simulated time of the coupled run (after the warm-up)", lo=0, lo_open=True),
     Param("H", 0.4, "s", "communication step of Algorithm 1: a multiple of the EP dt (substeps inside), halved on "
           "failure, so H / 2**max_halvings should stay a multiple of dt", lo=0, lo_open=True),
-    Param("warmup", 550.0, "s", "EP-only run before coupling (the paper entrains the ICC for 550 s); cached on "
-          "disk, keyed by mesh and EP parameters", lo=0),
+    WARMUP,
     Param("max_halvings", 2, "-", "on a failed step, retry with H/2 at most this many times", lo=0, hi=10, kind="int"),
     Param("mode", "coupled", "-", "'coupled': EP -> mechanics (-> lumen), the HRM outputs; 'ep_only': EP alone (no "
           "mechanics or lumen is built), the entrainment outputs (u_s.csv, u_i.csv, frequency.csv and figures); "

@@ -61,9 +61,9 @@ def slaves(scene) -> tuple[str, ...]:
 def ep_preset(scene, preset: str) -> str | None:
     """The geometry preset of the EP mesh of ``scene`` run on ``preset``: None when it is the mechanics mesh
     ('same' or ``preset`` itself). Both drivers build another one (for the FMI master ColonEP carries it,
-    :func:`colon_specs`); :class:`colontwin.scenes.SceneError` for an EP-only run (there ``--preset`` is the EP
-    mesh)."""
-    from colontwin.scenes import SceneError
+    :func:`colon_specs`); :class:`colontwin.errors.SceneError` (``colontwin.scenes.SceneError``) for an EP-only run
+    (there ``--preset`` is the EP mesh)."""
+    from colontwin.errors import SceneError
 
     name = scene.ep.mesh_preset
     if name in ("same", preset):

@@ -5,7 +5,7 @@ import dolfinx_solver  # noqa: F401
 import numpy as np
 from mpi4py import MPI
 
-from colontwin.fieldio import FieldWriter
+from colontwin.coupling.paraview import FieldWriter
 from colontwin.geometry import build_preset, input_node_order
 
 
