@@ -22,6 +22,7 @@ from pathlib import Path
 import dolfinx_solver  # noqa: F401  (before dolfinx / petsc4py, and before any FMU is loaded)
 
 import numpy as np
+from report import write_part
 
 ROOT = Path(__file__).resolve().parents[1]
 LOOP = ("ep_s", "mechanics_s", "exchange_s", "state_s", "io_s", "manometry_s")
@@ -112,7 +113,7 @@ def render(rows: list[dict], args) -> None:
               "solver code in the same process, so their solve times differ from the direct loop's by noise only.",
               "* Set-up: the master's includes loading and unpacking both FMUs (pythonfmu imports the solver inside "
               "each) and their own mesh reads; the direct loop builds the same solvers in process."]
-    (ROOT / "docs" / "benchmarks" / "coupled.md").write_text("\n".join(lines) + "\n")
+    write_part("coupled", "\n".join(lines))
     print("\n".join(lines))
 
 

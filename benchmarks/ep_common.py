@@ -1,15 +1,14 @@
 """Shared plumbing of the EP benchmarks: each script rewrites its own section of docs/benchmarks/ep.md in place
-(between ``<!-- name:begin -->`` and ``<!-- name:end -->``), so the scripts can be rerun one at a time."""
+(``report.write_section``), so the scripts can be rerun one at a time; recorded runs are reused (:func:`cached_run`)."""
 
 from __future__ import annotations
 
-import os
-import platform
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-DOC = ROOT / "docs" / "benchmarks" / "ep.md"
-FIG = ROOT / "docs" / "figures"
+import report
+from report import figure_path, machine
+
+__all__ = ["HEADER", "cached_run", "figure_path", "machine", "write_section"]
 
 HEADER = """# Electrophysiology benchmarks
 
@@ -20,26 +19,9 @@ dt = 0.1 s, consistent mass and MUMPS LU unless stated.
 """
 
 
-def machine() -> str:
-    return f"{platform.machine()}, {os.cpu_count()} cores (shared), Python {platform.python_version()}"
-
-
 def write_section(name: str, text: str) -> None:
     """Replace (or append) the section ``name`` of docs/benchmarks/ep.md with ``text``."""
-    DOC.parent.mkdir(parents=True, exist_ok=True)
-    doc = DOC.read_text() if DOC.exists() else HEADER
-    begin, end = f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
-    block = f"{begin}\n{text.rstrip()}\n{end}"
-    if begin in doc and end in doc:
-        doc = doc[: doc.index(begin)] + block + doc[doc.index(end) + len(end):]
-    else:
-        doc = doc.rstrip() + "\n\n" + block + "\n"
-    DOC.write_text(doc)
-
-
-def figure_path(name: str) -> Path:
-    FIG.mkdir(parents=True, exist_ok=True)
-    return FIG / name
+    report.write_section("ep", name, text, HEADER)
 
 
 def cached_run(path: Path, t_end: float, rerun: bool = False) -> dict | None:

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from report import write_part
 
 ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = ROOT / "benchmarks" / "reference" / "healthy"
@@ -384,7 +385,7 @@ def report(rows: list[dict]) -> None:
         lines.append(f"* Fastest within a relative L2 error of ({name}) {picks}.")
     notes = [f"* {r['name']}: {r['note']}." for r in rows if r["note"]]
     lines += [""] + notes + ["", READING, "", "![traces at mid-tube sensors](../figures/front_traces.png)", ""]
-    (ROOT / "docs" / "benchmarks" / "front.md").write_text("\n".join(lines) + "\n")
+    write_part("front", "\n".join(lines))
     (OUT / "front.json").write_text(json.dumps(rows, indent=1))
     log.info("wrote docs/benchmarks/front.md and %s", fig)
 

@@ -31,10 +31,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from front import OUT, REFERENCE, T_END, T_SKIP, VARIANTS, catheter_replay, errors, loop_seconds, read_map, write_map  # noqa: E402
+from report import write_part  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SECTION = ROOT / "benchmarks" / "reference" / "healthy_section"
-MD = ROOT / "docs" / "benchmarks" / "front_section.md"
 log = logging.getLogger("front_section")
 
 #: the overrides a front row may carry and still name a configuration (colontwin.coupling.expected.KEYS)
@@ -279,9 +279,9 @@ def main() -> int:
         store(args.store, args.evidence, args.commit)
     prov, rows = measure()
     figure(rows)
-    MD.write_text(table(prov, rows))
+    md = write_part("front_section", table(prov, rows))
     write_expected(prov, rows)
-    log.info("\n%s", MD.read_text())
+    log.info("\n%s", md.read_text())
     return 0
 
 

@@ -23,6 +23,7 @@ from pathlib import Path
 import dolfinx_solver  # noqa: F401
 
 import numpy as np
+from report import write_part
 
 from colontwin import geometry as G
 from colontwin.ep import EPSolver
@@ -31,7 +32,6 @@ from colontwin.manometry import Manometry, sensor_z
 from colontwin.mechanics import MechanicsSolver, analytic
 
 ROOT = Path(__file__).resolve().parents[1]
-MD = ROOT / "docs" / "benchmarks" / "geometry_order.md"
 FIG = ROOT / "docs" / "figures" / "geometry_order_front.png"
 P0 = 0.05
 DEFAULT_VARIANTS = "1:1.0:P2P1,2:1.0:P2P1,1:0.8:P2P1,1:1.0:P1P1,2:1.0:P1P1"
@@ -167,8 +167,7 @@ def main() -> int:
                   f"(max {r['err_max']:.2e}), p_i act {r['p_act_median']:.4f}, EP step {r['ep_step_s']:.4f} s",
                   flush=True)
     figure(rows)
-    MD.write_text(render(rows, time.perf_counter() - t_start))
-    print(f"[geometry_order] wrote {MD}")
+    print(f"[geometry_order] wrote {write_part('geometry_order', render(rows, time.perf_counter() - t_start))}")
     return 0
 
 

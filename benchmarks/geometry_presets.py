@@ -25,6 +25,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import ufl  # noqa: E402
 from matplotlib.collections import PolyCollection  # noqa: E402
+from report import part_path, write_part  # noqa: E402
 
 from colontwin import geometry as G  # noqa: E402
 from colontwin.export import summary  # noqa: E402
@@ -32,7 +33,6 @@ from colontwin.fibres import compute_fibres  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 FIG = ROOT / "docs" / "figures"
-MD = ROOT / "docs" / "benchmarks" / "geometry.md"
 
 
 def cell_stats(geom):
@@ -293,8 +293,7 @@ def write_markdown(rows, conv):
         "![convergence](../figures/geometry_fibre_convergence.png)",
         "",
     ]
-    MD.parent.mkdir(parents=True, exist_ok=True)
-    MD.write_text("\n".join(lines))
+    write_part("geometry", "\n".join(lines))
 
 
 def main():
@@ -317,7 +316,7 @@ def main():
         figure_fibres(geom, FIG / "geometry_fibres.png")
     figure_convergence(conv, FIG / "geometry_fibre_convergence.png")
     write_markdown(rows, conv)
-    print(f"wrote {MD}")
+    print(f"wrote {part_path('geometry')}")
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ import logging
 from pathlib import Path
 
 import numpy as np
+from report import write_part
 
 ROOT = Path(__file__).resolve().parents[1]
 REPLAY = {"refine": 8, "interpolation": "cubic", "time_scheme": "bdf2"}
@@ -160,7 +161,7 @@ def main() -> int:
     lines += ["", READING, "", "![amplitude against viscosity](../figures/lumen_viscosity.png)", ""]
     amplitude_figure([r for r in rows if r["name"].startswith("open ends")], ROOT / "docs" / "figures" /
                      "lumen_viscosity.png")
-    (ROOT / "docs" / "benchmarks" / "lumen.md").write_text("\n".join(lines) + "\n")
+    write_part("lumen", "\n".join(lines))
     log.info("wrote docs/benchmarks/lumen.md and %s", fig)
     return 0
 

@@ -33,6 +33,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from mech_resolve import H, wave  # noqa: E402
+from report import write_section  # noqa: E402
 
 from colontwin.fibres import compute_fibres  # noqa: E402
 from colontwin.geometry import build_preset  # noqa: E402
@@ -41,7 +42,6 @@ from colontwin.mechanics import MechanicsSolver  # noqa: E402
 from colontwin.mechanics.axisymmetric import AxisymmetricSensors, AxisymmetricSolver  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-MD = ROOT / "docs" / "benchmarks" / "mechanics_axisymmetric.md"
 HEALTHY = {"patch_enabled": False, "element": "P2P1"}
 L, RI, RO = 50.0, 2.5, 3.0
 
@@ -201,18 +201,6 @@ def report(ax: dict, ax_paper: dict, td: dict, same: dict, steps: int, levels: l
 TITLE = "# Axisymmetric (r, z) mechanics model\n"
 
 
-def write_section(name: str, text: str) -> None:
-    """Replace the block between <!-- name --> markers in :data:`MD` (appended if absent)."""
-    begin, end = f"<!-- {name} -->", f"<!-- /{name} -->"
-    old = MD.read_text() if MD.exists() else TITLE
-    block = f"{begin}\n{text.rstrip()}\n{end}"
-    if begin in old:
-        new = old[:old.index(begin)] + block + old[old.index(end) + len(end):]
-    else:
-        new = old.rstrip() + "\n\n" + block + "\n"
-    MD.write_text(new)
-
-
 def front_section(names: list[str], rerun: bool) -> str:
     """Run the front's axisymmetric variants (benchmarks/front.py: the healthy scene, 20 s after the warm-up, in
     process) and tabulate their errors against the stored reference, as the front does."""
@@ -255,7 +243,7 @@ def main() -> int:
         md = front_section(args.front or ["q-ax-H0.4"], args.rerun)
         print(md)
         if not args.no_write:
-            write_section("front", md)
+            write_section("mechanics_axisymmetric", "front", md, TITLE)
         return 0
     levels = sorted(args.levels)
     ax, ax_paper = {}, {}
@@ -268,7 +256,7 @@ def main() -> int:
     md = report(ax, ax_paper, td, same, args.steps, levels, args.same_level)
     print(md)
     if not args.no_write:
-        write_section("wave", md)
+        write_section("mechanics_axisymmetric", "wave", md, TITLE)
     return 0
 
 

@@ -25,22 +25,8 @@ from colontwin.mechanics.calibration import (  # noqa: E402
     uniaxial_curve,
 )
 
-ROOT = Path(__file__).resolve().parents[1]
-FIG = ROOT / "docs" / "figures"
-MD = ROOT / "docs" / "benchmarks" / "mechanics.md"
-
-
-def update_section(name: str, text: str) -> None:
-    """Replace the block between <!-- name --> markers in docs/benchmarks/mechanics.md (append if absent)."""
-    begin, end = f"<!-- {name} -->", f"<!-- /{name} -->"
-    old = MD.read_text() if MD.exists() else "# Mechanics benchmarks\n"
-    block = f"{begin}\n{text.rstrip()}\n{end}"
-    if begin in old:
-        a, b = old.index(begin), old.index(end) + len(end)
-        new = old[:a] + block + old[b:]
-    else:
-        new = old.rstrip() + "\n\n" + block + "\n"
-    MD.write_text(new)
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from report import FIG, write_section  # noqa: E402
 
 
 def uniaxial() -> str:
@@ -91,7 +77,7 @@ plane-strain (long tube) solution.
 
 {infl}
 """
-    update_section("calibration", text)
+    write_section("mechanics", "calibration", text)
     print(text)
     return 0
 

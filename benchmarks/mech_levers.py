@@ -31,8 +31,8 @@ import dolfinx_solver  # noqa: F401
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from mech_calibration import update_section  # noqa: E402
 from mech_resolve import REFERENCE, H, Variant, configure, wave  # noqa: E402
+from report import write_section  # noqa: E402
 
 from colontwin.fibres import compute_fibres  # noqa: E402
 from colontwin.geometry import build_preset  # noqa: E402
@@ -243,9 +243,9 @@ def main() -> int:
     log.info("\n%s", md)
     if not args.no_write:
         if args.preset == "quick":
-            update_section("levers", "## Speed levers (issue 12)\n\n" + md + "\n")
+            write_section("mechanics", "levers", "## Speed levers (issue 12)\n\n" + md + "\n")
         else:
-            update_section(f"levers_{args.preset}", f"### Speed levers on the {args.preset} preset\n\n" + md + "\n")
+            write_section("mechanics", f"levers_{args.preset}", f"### Speed levers on the {args.preset} preset\n\n" + md + "\n")
     return 0
 
 

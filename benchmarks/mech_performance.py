@@ -27,7 +27,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from mech_calibration import FIG, update_section  # noqa: E402
+from report import FIG, write_section  # noqa: E402
 
 from colontwin.manometry import Manometry  # noqa: E402
 from colontwin.mechanics import MechanicsSolver, analytic  # noqa: E402
@@ -200,7 +200,7 @@ explodes and p_i with it); too large a one over-smooths the pressure and biases 
 
 {zq}
 """
-    update_section("performance", text)
+    write_section("mechanics", "performance", text)
     print(text)
     return 0
 

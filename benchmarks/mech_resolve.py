@@ -27,7 +27,7 @@ import dolfinx_solver  # noqa: F401
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from mech_calibration import update_section  # noqa: E402
+from report import write_section  # noqa: E402
 
 from colontwin.fibres import compute_fibres  # noqa: E402
 from colontwin.geometry import build_preset  # noqa: E402
@@ -186,7 +186,7 @@ def main() -> int:
     md = table(rows, peak, ndofs, r0, args.steps)
     print(md)
     if not args.no_write:
-        update_section("resolve", "## Coupled re-solve speed\n\n" + md + "\n")
+        write_section("mechanics", "resolve", "## Coupled re-solve speed\n\n" + md + "\n")
     return 0
 
 

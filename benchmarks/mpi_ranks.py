@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from report import write_part
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -152,7 +153,7 @@ def render(rows: list[dict], args) -> None:
               "to be scheduled: yielding is what makes the ranks pay on a shared machine (set it there). On "
               "dedicated cores (one rank per core, nothing else running) polling is MPICH's default for its lower "
               "latency; not measured here (no idle cores)."]
-    (ROOT / "docs" / "benchmarks" / "mpi.md").write_text("\n".join(lines) + "\n")
+    write_part("mpi", "\n".join(lines))
     print("\n".join(lines))
 
 

@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from report import write_part
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = ("healthy_3d,stiff_patch,stiff_patch_r2,soft_patch,soft_patch_r2,conductivity,contractility,non_cellularized,"
@@ -149,7 +150,7 @@ def main() -> int:
               "partner is the paper's patch-size study: both sizes give patch effects of similar size and the same "
               "sign, as the paper finds (motility ruled by the patch material, not its size). Absolute levels "
               "are below the paper's (see docs/model.md, Manometry)."]
-    (ROOT / "docs" / "benchmarks" / "scenes.md").write_text("\n".join(lines) + "\n")
+    write_part("scenes", "\n".join(lines))
     (ROOT / "out" / "bench_scenes" / "table.json").write_text(json.dumps(rows, indent=1, default=float))
     print(f"[scenes] wrote {fig_path}")
     return 0

@@ -1,4 +1,5 @@
-"""The stress table's cheap rows (benchmarks/stress.py, issue 13) and the fixes they led to.
+"""The stress table's cheap rows (benchmarks/stress.py, issue 13; the rows in stress_rows.py, run and judged by
+stress_runner.py) and the fixes they led to.
 
 * The solvers' own limits are scene errors before anything is built: EP dt past the explicit-reaction limit
   dt* = 2 / (k_s (1 - a_s) + D_si) = 0.2062 s (0.1375 s with a patch reaction factor 1.5), and the literal eq. 4
@@ -13,7 +14,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import sys
 from pathlib import Path
 
@@ -28,10 +28,11 @@ from colontwin import scenes
 from colontwin.ep import EPSolver, max_stable_dt
 
 ROOT = Path(__file__).resolve().parents[1]
-_spec = importlib.util.spec_from_file_location("stress", ROOT / "benchmarks" / "stress.py")
-stress = sys.modules.setdefault("stress", importlib.util.module_from_spec(_spec))
-_spec.loader.exec_module(stress)
-ROWS = {r.key: r for r in stress.ROWS}
+sys.path.insert(0, str(ROOT / "benchmarks"))  # the table's rows and runner (modules, not the benchmark script)
+import stress_rows  # noqa: E402
+import stress_runner as stress  # noqa: E402
+
+ROWS = {r.key: r for r in stress_rows.ROWS}
 
 
 # --- the fixes, in process --------------------------------------------------------------------------------------
@@ -113,7 +114,7 @@ def fmus():
 
 
 def test_bad_input_blocks_into_each_fmu(fmus, tmp_path):
-    rows = [r for r in stress.ROWS if r.kind == "host"]
+    rows = [r for r in stress_rows.ROWS if r.kind == "host"]
     assert {r.args[0] for r in rows} == {"ColonEP", "ColonMechanics", "ColonLumen"}
     results = stress.run_hosts(rows, tmp_path, fmus)
     for row in rows:
