@@ -231,38 +231,37 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    """Validate every scene with the overrides first (exit 2 on any error), then run them concurrently."""
-    from colontwin import scenes
+    """A new sweep (every run validated first: exit 2 on any error) or ``--resume DIR``; exit 1 when a run failed."""
+    from colontwin import sweep
     from colontwin.paths import repo_fmus_dir
-    from colontwin.sweep import Job, run_sweep
 
-    overrides = [scenes.parse_set(text, where) for text, where in args.sets]
-    names: dict[str, str] = {}
-    for arg in args.scenes:
-        scene = scenes.load(arg, overrides)
-        if scene.name in names:
-            raise UsageError(f"scenes {names[scene.name]!r} and {arg!r} would both write {scene.name}/; "
-                             "give each scene once (a copy of a scene file under another name for variants)")
-        names[scene.name] = arg
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out {out}: exists and is not a folder")
-    if args.workers is not None and args.workers < 1:
-        raise UsageError(f"--workers {args.workers}: at least 1")
-    run_args = ["--preset", "quick" if args.quick else args.preset, "--driver", args.driver]
-    for text, _ in args.sets:
-        run_args += ["--set", text]
-    seed = str(repo_fmus_dir()) if args.driver == "fmpy" else None
-    jobs = [Job(name, arg, tuple(run_args), seed) for name, arg in names.items()]
+    opts = sweep.ClusterOptions(kind=args.kind, scheduler=args.scheduler, workers=args.workers, cores=args.cores,
+                                memory=args.memory, walltime=args.walltime, queue=args.queue, jobs=args.jobs,
+                                ranks=args.ranks, retries=args.retries)
+    out = Path(args.resume or args.out)
     try:
-        results = run_sweep(jobs, out, args.workers)
+        if args.resume is not None:
+            if args.scenes or args.grid or args.sets:
+                raise UsageError("--resume DIR continues the sweep in DIR as it was planned; give no SCENE, --grid "
+                                 "or --set")
+            manifest, results = sweep.resume(out, opts, progress=_progress(args))
+        else:
+            if not args.scenes:
+                raise UsageError("sweep needs a SCENE (or --resume DIR)")
+            seed = str(repo_fmus_dir()) if args.driver == "fmpy" else None
+            manifest, results = sweep.start(out, args.scenes, args.grid, [t for t, _ in args.sets],
+                                            preset="quick" if args.quick else args.preset, driver=args.driver,
+                                            opts=opts, progress=_progress(args), fmu_seed=seed)
+    except sweep.SweepError as exc:
+        raise UsageError(str(exc)) from None
     except KeyboardInterrupt as exc:
         raise RunInterrupted(exc, out) from None
     for r in results:
         print(f"{r.name}: {r.status} in {r.wall_s:.1f} s" + (f" ({r.error})" if r.error else ""))
-    print(f"sweep: {sum(r.status == 'completed' for r in results)} of {len(results)} completed; table in "
+    runs = manifest.runs.values()
+    print(f"sweep: {sum(r['status'] == 'completed' for r in runs)} of {len(runs)} completed; table in "
           f"{out / 'sweep.md'}")
-    return 0 if all(r.status == "completed" for r in results) else 1
+    return 0 if all(r["status"] == "completed" for r in runs) else 1
 
 
 class _Formatter(logging.Formatter):

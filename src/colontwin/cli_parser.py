@@ -95,19 +95,50 @@ def build_parser() -> argparse.ArgumentParser:
     cm.add_argument("--out", default="out/compare", help="output folder (default out/compare)")
     cm.add_argument("--t-min", dest="t_min", type=float, default=None,
                    help="analyse t >= T_MIN s (default: all rows but the first, the start-up transient)")
-    w = sub.add_parser("sweep", parents=[common], help="run several scenes concurrently; DIR/sweep.md tabulates "
-                       "their peak pressures", description="Each SCENE runs as 'colontwin run SCENE --out DIR/NAME' "
-                       "with the same preset, driver and overrides, one per worker; a failed run is reported and the "
-                       "others go on. Exit status 1 when any failed.")
-    w.add_argument("scenes", nargs="+", metavar="SCENE", help="catalogue names or TOML files")
-    w.add_argument("--workers", type=int, default=None, metavar="W",
-                   help="scenes run at a time (default: as many as scenes, at most the CPU count)")
+    _add_sweep(sub, common)
+    return p
+
+
+def _add_sweep(sub, common: argparse.ArgumentParser) -> None:
+    w = sub.add_parser("sweep", parents=[common], help="parameter grids of runs on Dask (a laptop or a cluster); "
+                       "DIR/sweep.md tabulates them",
+                       description="Each SCENE at every point of the grid (the Cartesian product of the --grid axes) "
+                       "runs as 'colontwin run SCENE --set KEY=VALUE... --out DIR/RUN' with the same preset, driver "
+                       "and --set overrides, one Dask task each, on a LocalCluster (default), a running scheduler "
+                       "(--scheduler) or Slurm/PBS (--slurm, --pbs). Every run is checked before anything is "
+                       "submitted; a failed run is reported and the others go on (exit status 1 when any failed). "
+                       "--resume DIR runs what did not complete.")
+    w.add_argument("scenes", nargs="*", metavar="SCENE", help="catalogue names or TOML files (none with --resume)")
+    w.add_argument("--grid", dest="grid", action="append", default=[], metavar="SECTION.KEY=V1,V2,...",
+                   help="one axis of the parameter grid (repeatable: the runs are the Cartesian product)")
+    w.add_argument("--resume", default=None, metavar="DIR",
+                   help="continue the sweep in DIR: its runs that did not complete, from their checkpoints")
     w.add_argument("--quick", action="store_true", help="the quick preset (same as --preset quick)")
     w.add_argument("--preset", default="default", choices=["quick", "default", "fine"])
     w.add_argument("--driver", default="fmpy", choices=["fmpy", "direct"])
     _add_set(w)
     for flag, key, metavar in (("--t-end", "t_end", "T"), ("--H", "H", "H"), ("--warmup", "warmup", "W")):
         w.add_argument(flag, dest="sets", action=_Set, const=f"run.{key}", metavar=metavar,
-                       help=f"same as --set run.{key}={metavar}, for every scene")
+                       help=f"same as --set run.{key}={metavar}, for every run")
     w.add_argument("--out", default="out/sweep", metavar="DIR", help="output folder (default out/sweep)")
-    return p
+    w.add_argument("--no-progress", dest="no_progress", action="store_true", help="no progress bar")
+    c = w.add_argument_group("where the runs execute (Dask)")
+    c.add_argument("--workers", type=int, default=None, metavar="W",
+                   help="LocalCluster: worker processes of one thread (default: as many as runs, at most the CPU "
+                   "count / ranks)")
+    c.add_argument("--scheduler", default=None, metavar="ADDRESS", help="attach to a running Dask scheduler "
+                   "(tcp://host:8786) instead of starting a LocalCluster")
+    kind = c.add_mutually_exclusive_group()
+    kind.add_argument("--slurm", dest="kind", action="store_const", const="slurm", default="local",
+                      help="start a Slurm cluster (dask-jobqueue) of --jobs batch jobs")
+    kind.add_argument("--pbs", dest="kind", action="store_const", const="pbs", help="the same with PBS")
+    c.add_argument("--cores", type=int, default=1, help="--slurm/--pbs: cores of each job (default 1)")
+    c.add_argument("--memory", default="4GB", help="--slurm/--pbs: memory of each job (default 4GB)")
+    c.add_argument("--walltime", default=None, metavar="HH:MM:SS", help="--slurm/--pbs: each job's time limit")
+    c.add_argument("--queue", default=None, help="--slurm/--pbs: partition or queue")
+    c.add_argument("--jobs", type=int, default=1, metavar="N", help="--slurm/--pbs: batch jobs (workers) to start")
+    c.add_argument("--ranks", type=int, default=1, metavar="K",
+                   help="MPI ranks of each run (mpiexec -n K; --driver direct); a worker holds as many runs as its "
+                   "cores / K")
+    c.add_argument("--retries", type=int, default=2, metavar="N",
+                   help="resubmit a run lost with its worker up to N times (default 2), then report it failed")
