@@ -10,7 +10,7 @@ import ufl
 from dolfinx import fem
 
 from colontwin.mechanics import MechanicsSolver
-from colontwin.mechanics.newton import FieldSplitSchur, make_preconditioner, rigid_body_modes
+from colontwin.mechanics.preconditioners import FieldSplitSchur, make_preconditioner, rigid_body_modes
 from colontwin.mechanics.testing import structured_tube, tube_fibres
 
 RI, RO, L = 2.5, 3.0, 2.0

@@ -21,7 +21,7 @@ predictor and step cutting from it, explicit keyword arguments overriding single
 ``fieldsplit``
     no LU: FGMRES preconditioned by PCFIELDSPLIT (Schur factorisation over u and p; GAMG with the rigid-body
     near-nullspace on the displacement block, the pressure mass matrix / (2 mu) for the Schur complement:
-    :class:`colontwin.mechanics.newton.FieldSplitSchur`), Eisenstat-Walker forcing, the same Newton tolerances and
+    :class:`colontwin.mechanics.preconditioners.FieldSplitSchur`), Eisenstat-Walker forcing, the same Newton tolerances and
     re-solve tolerance as 'default'. Its memory grows linearly with the mesh (an LU's fill grows faster).
 """
 
@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any, Mapping
 
-from colontwin.mechanics.newton import ReusePolicy, Strategy
+from colontwin.mechanics.reuse import ReusePolicy, Strategy
 
 # SNES newtonls with full steps (basic line search), MUMPS LU; the GMRES options act only when a re-solve runs
 # GMRES on the lagged LU (strategy 'krylov'). Tolerances in kPa cm^2 (residual of the u-p system).
@@ -63,7 +63,7 @@ _EW = {"snes_ksp_ew": True}
 class SolverConfiguration:
     """One named configuration: ``petsc_options`` (under the solver's prefix), the LU ``reuse`` policy, the secant
     ``predictor``, up to ``max_cuts`` step halvings and the ``preconditioner`` strategy
-    (:data:`colontwin.mechanics.newton.PRECONDITIONERS`: 'lu' or 'fieldsplit')."""
+    (:data:`colontwin.mechanics.preconditioners.PRECONDITIONERS`: 'lu' or 'fieldsplit')."""
 
     name: str
     description: str

@@ -2,9 +2,9 @@
 
 :class:`LaggedNewton` owns the SNES, the residual vector b, the iterate x, the Jacobian A and the matrix P_lu the
 preconditioner is built from (a lagged copy of A, same nonzero pattern). How the preconditioner is built from P_lu is
-a :class:`Preconditioner` strategy: :class:`LaggedLU` (MUMPS LU of P_lu; ``preonly`` for full Newton, GMRES for
-re-solves) or :class:`FieldSplitSchur` (FGMRES, PCFIELDSPLIT Schur over the u and p index sets, GAMG with the
-rigid-body near-nullspace on P_lu's u-block, the pressure mass matrix weighted by 1/(2 mu) for the Schur
+a strategy of :mod:`colontwin.mechanics.preconditioners`: ``LaggedLU`` (MUMPS LU of P_lu; ``preonly`` for full
+Newton, GMRES for re-solves) or ``FieldSplitSchur`` (FGMRES, PCFIELDSPLIT Schur over the u and p index sets, GAMG
+with the rigid-body near-nullspace on P_lu's u-block, the pressure mass matrix weighted by 1/(2 mu) for the Schur
 complement). Its residual and Jacobian callbacks are its own:
 
 * residual: R(u, p) assembled without dolfinx's lifting term (every Dirichlet value is homogeneous and every iterate
@@ -13,17 +13,17 @@ complement). Its residual and Jacobian callbacks are its own:
 * Jacobian: ``dolfinx.fem.petsc.assemble_jacobian`` into A, copied into P_lu when a fresh factorisation (LU) or
   preconditioner set-up (fieldsplit: GAMG hierarchy) is due; both are counted as "factorisations".
 
-The :class:`ReusePolicy` says when a fresh factorisation is due (docs/model/mechanics.md, 'Nonlinear solver
-strategy'): every run is full Newton (a fresh LU each iteration) when asked to (first solve, retries after a failure)
-or when no factorisation exists yet; otherwise strategy 'krylov' assembles A every iteration and solves with GMRES
-preconditioned by the lagged LU of P_lu, re-factorising when GMRES needs more than ``max_krylov`` iterations or fails;
-'chord' (modified Newton) keeps the lagged Jacobian as the Jacobian, re-factorising when an iteration contracts
-||R|| by less than ``refactor_ratio``; 'newton' factorises every iteration. Residual norms are in kPa cm^2.
+The ``ReusePolicy`` of :mod:`colontwin.mechanics.reuse` says when a fresh factorisation is due
+(docs/model/mechanics.md, 'Nonlinear solver strategy'): every run is full Newton (a fresh LU each iteration) when
+asked to (first solve, retries after a failure) or when no factorisation exists yet; otherwise strategy 'krylov'
+assembles A every iteration and solves with GMRES preconditioned by the lagged LU of P_lu, re-factorising when GMRES
+needs more than ``max_krylov`` iterations or fails; 'chord' (modified Newton) keeps the lagged Jacobian as the
+Jacobian, re-factorising when an iteration contracts ||R|| by less than ``refactor_ratio``; 'newton' factorises
+every iteration. Residual norms are in kPa cm^2.
 """
 
 from __future__ import annotations
 
-import enum
 import itertools
 import logging
 import time
@@ -34,11 +34,11 @@ import dolfinx_solver  # noqa: F401  (must precede dolfinx/petsc4py)
 
 import dolfinx.fem.petsc
 import numpy as np
-import ufl
 from dolfinx import fem
-from mpi4py import MPI
 from petsc4py import PETSc
 
+from colontwin.mechanics.preconditioners import Preconditioner, make_preconditioner
+from colontwin.mechanics.reuse import ReusePolicy, Strategy
 from colontwin.mpi import global_all
 
 log = logging.getLogger(__name__)
@@ -50,43 +50,6 @@ _SNES_REASONS = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if is
 def snes_reason_name(code: int) -> str:
     """PETSc's name of a SNES converged/diverged reason code."""
     return _SNES_REASONS.get(int(code), str(code))
-
-
-class Strategy(str, enum.Enum):
-    """How a warm re-solve uses the lagged LU factorisation (compares equal to its string value)."""
-
-    KRYLOV = "krylov"  # current Jacobian, GMRES preconditioned by the lagged LU
-    CHORD = "chord"  # the lagged LU is the Jacobian (modified Newton)
-    NEWTON = "newton"  # a fresh LU every iteration
-
-
-@dataclass(frozen=True)
-class ReusePolicy:
-    """When to re-factorise, and the re-solve tolerance.
-
-    ``refactor_ratio`` (chord): re-factorise when ||R_k|| > refactor_ratio ||R_{k-1}||; ``max_krylov`` (krylov):
-    re-factorise when GMRES needs more iterations; ``resolve_atol`` (kPa cm^2): warm re-solves with a kept LU stop at
-    ||R|| < resolve_atol when that is looser than snes_atol (None: every run to snes_rtol/snes_atol).
-    """
-
-    strategy: Strategy = Strategy.KRYLOV
-    refactor_ratio: float = 0.5
-    max_krylov: int = 25
-    resolve_atol: float | None = 1e-6
-
-    def __post_init__(self):
-        choices = tuple(s.value for s in Strategy)
-        if self.strategy not in choices:
-            raise ValueError(f"strategy must be 'krylov', 'chord' or 'newton', got {self.strategy!r}")
-        object.__setattr__(self, "strategy", Strategy(self.strategy))
-        if not 0.0 < self.refactor_ratio < 1.0:
-            raise ValueError("refactor_ratio must lie in (0, 1)")
-        object.__setattr__(self, "refactor_ratio", float(self.refactor_ratio))
-        object.__setattr__(self, "max_krylov", int(self.max_krylov))
-        if self.resolve_atol is not None:
-            if not self.resolve_atol > 0.0:
-                raise ValueError(f"resolve_atol must be positive or None, got {self.resolve_atol!r}")
-            object.__setattr__(self, "resolve_atol", float(self.resolve_atol))
 
 
 @dataclass
@@ -119,144 +82,6 @@ def _delete_options(names) -> None:
     for name in names:
         if db.hasName(name):
             db.delValue(name)
-
-
-def rigid_body_modes(V) -> PETSc.NullSpace:
-    """The six rigid-body modes of the blocked vector space ``V`` (3 components): translations e_x, e_y, e_z and
-    rotations about the axes through the centroid of the dof coordinates (for P2 these are the vertices and edge
-    midpoints), on the owned dofs, orthonormalised (modified Gram-Schmidt with global inner products). GAMG builds its
-    coarse spaces from them (as in the DOLFINx elasticity demo)."""
-    imap, bs = V.dofmap.index_map, V.dofmap.index_map_bs
-    if bs != 3:
-        raise ValueError(f"rigid_body_modes needs a 3-component space, got block size {bs}")
-    comm = V.mesh.comm
-    n = imap.size_local
-    x = V.tabulate_dof_coordinates()[:n]
-    centre = comm.allreduce(x.sum(axis=0), op=MPI.SUM) / max(comm.allreduce(n, op=MPI.SUM), 1)
-    x = x - centre
-    modes = []
-    for k in range(6):
-        a = np.zeros((n, bs))
-        if k < 3:
-            a[:, k] = 1.0
-        else:  # rotations about z, x, y: (-y, x, 0), (0, -z, y), (z, 0, -x)
-            i, j = {3: (0, 1), 4: (1, 2), 5: (2, 0)}[k]
-            a[:, i], a[:, j] = -x[:, j], x[:, i]
-        v = PETSc.Vec().createMPI((n * bs, PETSc.DECIDE), bsize=bs, comm=comm)
-        v.setArray(a.ravel())
-        modes.append(v)
-    for k, v in enumerate(modes):
-        for w in modes[:k]:
-            v.axpy(-v.dot(w), w)
-        v.scale(1.0 / v.norm())
-    return PETSc.NullSpace().create(vectors=modes, comm=comm)
-
-
-class Preconditioner:
-    """How the linear solver of a Newton iteration is preconditioned from the lagged matrix P_lu (a copy of the
-    Jacobian taken when a fresh factorisation is due); the PETSc options of the configuration choose the PC type.
-
-    ``ksp_type(newton)``: the Krylov method of a run that refreshes P_lu every iteration (``newton``) or reuses it;
-    ``attach(solver)``: configure the SNES' PC once, after ``setFromOptions``; ``refresh()``: parameter values
-    changed (recompute what depends on them); ``close()``: destroy what ``attach`` created.
-    """
-
-    name = ""
-
-    def ksp_type(self, newton: bool, strategy: Strategy) -> str:
-        raise NotImplementedError
-
-    def attach(self, solver: "LaggedNewton") -> None:
-        pass
-
-    def refresh(self) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
-
-
-class LaggedLU(Preconditioner):
-    """MUMPS LU of P_lu: ``preonly`` (an exact Newton step) when P_lu is fresh every iteration, GMRES preconditioned
-    by the lagged LU for re-solves (strategy 'krylov')."""
-
-    name = "lu"
-
-    def ksp_type(self, newton: bool, strategy: Strategy) -> str:
-        return "gmres" if strategy == Strategy.KRYLOV and not newton else "preonly"
-
-
-class FieldSplitSchur(Preconditioner):
-    """Block preconditioner of the u-p saddle point J = [[K, -B^T], [B, C]] (C = 0 for P2/P1, the stabilisation of
-    eq. 16 for P1/P1): PCFIELDSPLIT with Schur factorisation over the index sets of u and p in the stacked vector,
-    FGMRES outside (the splits' inner solves are allowed to vary).
-
-    * u-block: GAMG on K taken from P_lu (lagged like the LU), with the six rigid-body modes of the displacement
-      space as near-nullspace (composed on the u index set, so PCFIELDSPLIT sets it on the extracted submatrix; the
-      index set has block size 3 so the submatrix keeps the nodal blocks).
-    * Schur complement S = C + B K^{-1} B^T, preconditioned by the user matrix M_p / (2 mu) + C: the pressure mass
-      matrix weighted by the inverse small-strain shear modulus 2 mu of the matrix material (Psi_iso = mu (I1 - 3),
-      so G = 2 mu; mu_patch in the patch). For incompressible elasticity B K^{-1} B^T is spectrally equivalent to
-      M_p / G (the Stokes analogy: K ~ 2 G eps:eps); the fibres stiffen K under tension, which shifts the spectrum but
-      not its clustering. Equivalent to a preconditioner matrix P = [[K, -B^T], [B, M_p/(2 mu) + C]] with
-      ``pc_fieldsplit_schur_precondition a11``; holding M_p apart keeps P_lu a plain copy of the Jacobian.
-      The Schur matrix is assembled once (again after a parameter change: :meth:`refresh`).
-    """
-
-    name = "fieldsplit"
-
-    def __init__(self):
-        self.is_u = self.is_p = self.nullspace = self.S = None
-        self._form = None
-
-    def ksp_type(self, newton: bool, strategy: Strategy) -> str:
-        return "fgmres"
-
-    def attach(self, solver: "LaggedNewton") -> None:
-        model, A = solver.model, solver.A
-        V_u, Q = model.V_u, model.Q
-        n_u = V_u.dofmap.index_map.size_local * V_u.dofmap.index_map_bs
-        n_p = Q.dofmap.index_map.size_local
-        r0 = A.getOwnershipRange()[0]  # the stacked layout: owned u dofs, then owned p dofs, on every rank
-        self.is_u = PETSc.IS().createStride(n_u, r0, 1, comm=A.comm)
-        self.is_u.setBlockSize(V_u.dofmap.index_map_bs)
-        self.is_p = PETSc.IS().createStride(n_p, r0 + n_u, 1, comm=A.comm)
-        self.nullspace = rigid_body_modes(V_u)
-        self.is_u.compose("nearnullspace", self.nullspace)
-        dp, q = ufl.TrialFunction(Q), ufl.TestFunction(Q)
-        schur = dp * q / (2.0 * model.material.mu) * model.dx
-        if model.element == "P1P1":  # + C, the (constant) stabilisation block
-            schur = schur + ufl.derivative(model.R_p, model.p, dp)
-        self._form = fem.form(schur, form_compiler_options={"quadrature_degree": model.quadrature_degree})
-        self.S = dolfinx.fem.petsc.create_matrix(self._form)
-        self.refresh()
-        pc = solver.snes.getKSP().getPC()
-        pc.setFieldSplitIS(("u", self.is_u), ("p", self.is_p))
-        pc.setFieldSplitSchurPreType(PETSc.PC.FieldSplitSchurPreType.USER, self.S)
-
-    def refresh(self) -> None:
-        if self.S is None:
-            return
-        self.S.zeroEntries()
-        dolfinx.fem.petsc.assemble_matrix(self.S, self._form)
-        self.S.assemble()
-
-    def close(self) -> None:
-        for obj in (self.is_u, self.is_p, self.nullspace, self.S):
-            if obj is not None:
-                obj.destroy()
-        self.is_u = self.is_p = self.nullspace = self.S = None
-
-
-PRECONDITIONERS = {"lu": LaggedLU, "fieldsplit": FieldSplitSchur}
-
-
-def make_preconditioner(name: str) -> Preconditioner:
-    """A fresh :class:`Preconditioner` by name ('lu' or 'fieldsplit')."""
-    try:
-        return PRECONDITIONERS[name]()
-    except KeyError:
-        raise ValueError(f"preconditioner must be one of {tuple(PRECONDITIONERS)}, got {name!r}") from None
 
 
 class LaggedNewton:
