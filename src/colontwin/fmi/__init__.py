@@ -7,7 +7,9 @@
 * :mod:`colontwin.fmi.blocks` - block components and their picklable factories;
 * :mod:`colontwin.fmi.component` - :class:`ComponentSlave`, the FMU over a block component (``ranks``, ``worker``);
 * :mod:`colontwin.fmi.remote`, :mod:`colontwin.fmi.worker` - a block component on an MPI worker group of its own;
-* :mod:`colontwin.fmi.variables`, :mod:`colontwin.fmi.access`, :mod:`colontwin.fmi.state` - FieldSlave's parts.
+* :mod:`colontwin.fmi.variables`, :mod:`colontwin.fmi.declarations`, :mod:`colontwin.fmi.access`,
+  :mod:`colontwin.fmi.resources`, :mod:`colontwin.fmi.state` - FieldSlave's parts (variable types, declaring the
+  interface, block-wise get/set, the packed resources, FMU state).
 
 It imports nothing of the colon (a test checks): the twin's FMUs are described in ``colontwin.twin``.
 

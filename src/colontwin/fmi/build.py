@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping
 from xml.etree import ElementTree as ET
 
-from colontwin.fmi.fields import CONFIG_RESOURCE
+from colontwin.fmi.resources import CONFIG_RESOURCE
 
 log = logging.getLogger(__name__)
 
