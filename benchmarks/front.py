@@ -20,7 +20,8 @@ reference interpolated linearly in time where a variant's times are not on its g
 * peak   = max over sensors of |max_t |p| - max_t |p_ref|| / max over sensors of max_t |p_ref|.
 
 Cost: wall seconds of the loop (EP + mechanics + lumen + exchange + state) per simulated second; setup and the
-cached warm-up are not counted.
+cached warm-up are not counted. The variants are in benchmarks/front_variants.py, the measures in
+benchmarks/front_measures.py.
 """
 
 from __future__ import annotations
@@ -32,113 +33,15 @@ import platform
 import shutil
 import subprocess
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from front_measures import REPLAY, catheter_replay, errors, loop_seconds, read_map, write_map
+from front_variants import OUT, REFERENCE, T_END, T_SKIP, VARIANTS, Variant
 from report import write_part
 
 ROOT = Path(__file__).resolve().parents[1]
-REFERENCE = ROOT / "benchmarks" / "reference" / "healthy"
-OUT = ROOT / "out" / "front"
-T_END, T_SKIP = 20.0, 2.0
-REPLAY = {"refine": 8, "interpolation": "cubic", "time_scheme": "bdf2"}
-LOOP_KEYS = ("ep_s", "mechanics_s", "lumen_s", "exchange_s", "state_s")
 log = logging.getLogger("front")
-
-
-@dataclass(frozen=True)
-class Variant:
-    """One point of the front: the healthy scene on ``preset`` with communication step ``H`` (s) and the scene
-    overrides ``sets`` (section -> key -> value); ``t_end`` shorter than T for the expensive baselines."""
-
-    name: str
-    preset: str
-    H: float
-    sets: dict = field(default_factory=dict)
-    t_end: float = T_END
-    note: str = ""
-
-
-VARIANTS = [
-    Variant("q-P2-H0.4", "quick", 0.4, note="the catalogue's healthy run today (quick, P2/P1, H = 0.4 s); in the recorded table it ran while the "
-                 "reference run shared the cores (its wall time ~1.5-2x a quiet machine's)"),
-    Variant("q-P2-H0.8", "quick", 0.8, note="`make demo`'s H; ran beside the reference run, like q-P2-H0.4"),
-    Variant("q-P2-H0.2", "quick", 0.2),
-    Variant("q-P1-H0.8", "quick", 0.8, {"mechanics": {"element": "P1P1"}}),
-    Variant("q-P1-H0.4", "quick", 0.4, {"mechanics": {"element": "P1P1"}}),
-    Variant("q-P1-H0.2", "quick", 0.2, {"mechanics": {"element": "P1P1"}}),
-    Variant("q-P1-H0.1", "quick", 0.1, {"mechanics": {"element": "P1P1"}},
-            note="H = the EP step: the finest time resolution of the wall motion"),
-    Variant("d-P1-H0.4", "default", 0.4, {"mechanics": {"element": "P1P1"}}),
-    Variant("d-P1-H0.2", "default", 0.2, {"mechanics": {"element": "P1P1"}}),
-    Variant("q-P2-H0.4-epd", "quick", 0.4, {"ep": {"mesh_preset": "default"}},
-            note="the EP on the default mesh (the reference's), u_s interpolated to the quick mechanics nodes each "
-                 "step (`[ep] mesh_preset`, docs/model.md, Coupling); compare q-P2-H0.4. The -epd rows ran later, "
-                 "with Eisenstat-Walker forcing the default (more, cheaper Newton iterations: quick P1/P1 with the EP "
-                 "on quick now takes 312 iterations in 20 s, 6.2 per step, against 250 in the q-P1-H0.4 row) and "
-                 "under another load: their Newton counts and wall times are not comparable with the older rows'; "
-                 "the EP mesh itself leaves the mechanics' work unchanged (docs/benchmarks.md, 'EP mesh')"),
-    Variant("q-P2-H0.8-epd", "quick", 0.8, {"ep": {"mesh_preset": "default"}},
-            note="`make demo`'s H with the EP on the default mesh; compare q-P2-H0.8"),
-    Variant("q-P1-H0.4-epd", "quick", 0.4, {"mechanics": {"element": "P1P1"}, "ep": {"mesh_preset": "default"}},
-            note="the EP on the default mesh; compare q-P1-H0.4"),
-    Variant("q-ax-H0.4", "quick", 0.4, {"mechanics": {"model": "axisymmetric"}},
-            note="the axisymmetric (r, z) mechanics (n_r = 4) on the quick preset's EP (benchmarks/mech_axisymmetric.py)"),
-    Variant("d-ax-H0.4", "default", 0.4, {"mechanics": {"model": "axisymmetric"}},
-            note="the axisymmetric (r, z) mechanics (n_r = 4) on the default preset's EP"),
-    Variant("f-ax-H0.4", "fine", 0.4, {"mechanics": {"model": "axisymmetric"}},
-            note="the axisymmetric (r, z) mechanics (n_r = 4) on the fine preset's EP (EP on fine: 8 s of 230 s in "
-                 "the section reference's loop)"),
-    Variant("q-ax-H0.4-epf", "quick", 0.4, {"mechanics": {"model": "axisymmetric"}, "ep": {"mesh_preset": "fine"}},
-            note="the section (n_r = 4) with the EP on the fine mesh, exchanging at the quick mesh's nodes (u_s "
-                 "interpolated fine -> quick -> ring means at the section's nodes): `colontwin run healthy --quick`"),
-    Variant("d-ax-H0.4-epf", "default", 0.4, {"mechanics": {"model": "axisymmetric"}, "ep": {"mesh_preset": "fine"}},
-            note="the same exchanging at the default mesh's nodes: `colontwin run healthy`"),
-    Variant("f-ax-H0.2", "fine", 0.2, {"mechanics": {"model": "axisymmetric"}}, note="f-ax at H = 0.2 s (catheter)"),
-    Variant("f-ax-H0.1", "fine", 0.1, {"mechanics": {"model": "axisymmetric"}},
-            note="f-ax at H = dt = 0.1 s (catheter)"),
-    Variant("f-ax-H0.1-chord", "fine", 0.1, {"mechanics": {"model": "axisymmetric", "solver": "chord"}},
-            note="f-ax-H0.1 with the 'chord' solver (the lagged LU as the Jacobian): the catalogue's healthy"),
-    Variant("q-P2-H0.4-paper", "quick", 0.4, {"mechanics": {"solver": "paper"}}, t_end=4.0,
-            note="solver 'paper' (full Newton, fresh LU each iteration), first 4 s only: the speed ratio"),
-]
-
-
-# --- data -------------------------------------------------------------------------------------------------------
-def read_map(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    """(t, p) of an hrm CSV (s, kPa; one column per sensor)."""
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    return data[:, 0], data[:, 1:]
-
-
-def write_map(path: Path, t: np.ndarray, p: np.ndarray) -> None:
-    header = "t," + ",".join(f"p_{k + 1}" for k in range(p.shape[1]))
-    np.savetxt(path, np.column_stack([t, p]), delimiter=",", header=header, comments="", fmt="%.8g")
-
-
-def catheter_replay(run: Path, summary: dict, stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
-    """The run's catheter reading recomputed from its profile.csv (every ``stride``-th row) by the refined replay."""
-    from colontwin.lumen.replay import read_profile, replay
-
-    z, t, r = read_profile(run / "profile.csv")
-    t, r = t[stride - 1::stride], r[stride - 1::stride]
-    out = replay(t, r, 2.5, summary["lumen"], length=50.0, **REPLAY)
-    return out["t"], out["p_sensor"]
-
-
-def errors(t: np.ndarray, p: np.ndarray, t_ref: np.ndarray, p_ref: np.ndarray) -> dict:
-    """rel L2 and peak error of the map (t, p) against (t_ref, p_ref) over t in [T_SKIP, min(T, t_ref[-1])]."""
-    keep = (t >= T_SKIP - 1e-9) & (t <= t_ref[-1] + 1e-9)
-    t, p = t[keep], p[keep]
-    ref = np.column_stack([np.interp(t, t_ref, p_ref[:, j]) for j in range(p_ref.shape[1])])
-    peak, peak_ref = np.abs(p).max(axis=0), np.abs(ref).max(axis=0)
-    return {"rel_l2": float(np.linalg.norm(p - ref) / np.linalg.norm(ref)),
-            "peak": float(np.abs(peak - peak_ref).max() / peak_ref.max()), "samples": int(t.size)}
-
-
-def loop_seconds(summary: dict) -> float:
-    return float(sum(summary["timings"].get(k, 0.0) for k in LOOP_KEYS))
 
 
 # --- the reference ----------------------------------------------------------------------------------------------

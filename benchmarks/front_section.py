@@ -30,7 +30,8 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from front import OUT, REFERENCE, T_END, T_SKIP, VARIANTS, catheter_replay, errors, loop_seconds, read_map, write_map  # noqa: E402
+from front_measures import catheter_replay, errors, loop_seconds, read_map, write_map  # noqa: E402
+from front_variants import OUT, REFERENCE, T_END, T_SKIP, VARIANTS  # noqa: E402
 from report import write_part  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]

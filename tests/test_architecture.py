@@ -8,6 +8,7 @@ cycles, lint clean.
   import scenes; coupling imports nothing of the face (:data:`FACE`) and of physics only what its run pipeline
   needs (:data:`COUPLING_PHYSICS`, each with its reason).
 * No import cycle among colontwin's modules, counting imports at module level and inside functions.
+* No module over :data:`MAX_LINES` lines (src, fmus, benchmarks, tools), except those in :data:`LONG_MODULES`.
 * ``ruff check`` (configuration in pyproject.toml) finds nothing.
 """
 
@@ -123,6 +124,23 @@ def test_coupling_imports_no_face_and_only_the_physics_it_needs():
     extra = sorted(physics - set(COUPLING_PHYSICS))
     assert not extra, (f"coupling imports physics beyond COUPLING_PHYSICS: {extra} (call it through the twin's "
                        "components, or add it there with its reason)")
+
+
+#: one concept per module: at most this many lines
+MAX_LINES = 400
+#: modules allowed over MAX_LINES for now, with why (issue 21: split them when their owners are done)
+LONG_MODULES = {
+    "src/colontwin/geometry.py": "the layered-mesh work changes it this session",
+    "src/colontwin/ep/solver.py": "the EP time-scheme work changes it this session",
+}
+
+
+def test_no_module_is_over_the_line_limit():
+    files = [*SRC.rglob("*.py"), *(ROOT / "fmus").glob("*.py"), *(ROOT / "benchmarks").glob("*.py"),
+             *(ROOT / "tools").glob("*.py"), ROOT / "build_fmus.py"]
+    long = {str(p.relative_to(ROOT)): n for p in files if (n := len(p.read_text().splitlines())) > MAX_LINES}
+    over = {k: n for k, n in long.items() if k not in LONG_MODULES}
+    assert not over, f"modules over {MAX_LINES} lines (split them, one concept per module): {over}"
 
 
 def test_no_import_cycles():
