@@ -6,7 +6,8 @@ cycles, lint clean.
 * The layer rules, on every import (module level and inside functions): physics (:data:`PHYSICS`) imports none of
   coupling, the twin, scenes, fmi or the face; the twin (``colontwin.twin`` and the adapters ``fmus/*.py``) does not
   import scenes; coupling imports nothing of the face (:data:`FACE`) and of physics only what its run pipeline
-  needs (:data:`COUPLING_PHYSICS`, each with its reason).
+  needs (:data:`COUPLING_PHYSICS`, each with its reason); ``paths``, ``mpi`` and ``errors`` import nothing of
+  colontwin.
 * No import cycle among colontwin's modules, counting imports at module level and inside functions.
 * No module over :data:`MAX_LINES` lines (src, fmus, benchmarks, tools), except those in :data:`LONG_MODULES`.
 * ``ruff check`` (configuration in pyproject.toml) finds nothing.
@@ -22,11 +23,13 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src" / "colontwin"
 COLON = ("geometry", "geometry_layered", "fibres", "ep", "mechanics", "manometry", "lumen", "parameters", "sampling",
-         "scenes", "coupling", "twin", "export", "cli", "cli_parser", "compare", "sweep")
+         "scenes", "coupling", "twin", "export", "cli", "cli_parser", "check", "compare", "sweep")
 
 #: the layers by top-level name under colontwin (``paths``, ``mpi`` and ``errors`` sit below them all)
 PHYSICS = ("geometry", "geometry_layered", "fibres", "ep", "mechanics", "lumen", "manometry", "parameters", "sampling")
-FACE = ("cli", "cli_parser", "compare", "sweep", "export")
+FACE = ("cli", "cli_parser", "check", "compare", "sweep", "export")
+#: below every layer: import nothing of colontwin
+BASE = ("paths", "mpi", "errors")
 #: the physics that colontwin.coupling may import, and what for
 COUPLING_PHYSICS = {
     "colontwin.geometry": "the in-process backend's mesh (build_preset) and the ParaView writer's (load_colon)",
@@ -107,6 +110,11 @@ def test_physics_imports_no_layer_above():
     bad = [f"{m} -> {n}" for m, deps in _graph().items() if _top(m) in PHYSICS for n in sorted(deps)
            if _top(n) in above]
     assert not bad, "physics imports a layer above it: " + "; ".join(bad)
+
+
+def test_the_base_imports_nothing_of_colontwin():
+    bad = [f"{m} -> {n}" for m, deps in _graph().items() if _top(m) in BASE for n in sorted(deps)]
+    assert not bad, "paths, mpi and errors sit below every layer: " + "; ".join(bad)
 
 
 def test_twin_does_not_import_scenes():

@@ -19,7 +19,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 
-MODEL_ORDER = ["geometry", "ep", "mechanics", "manometry", "coupling", "scenes", "fmi"]
+MODEL_ORDER = ["equations", "geometry", "ep", "mechanics", "manometry", "coupling", "scenes", "fmi"]
 CATALOGUE = ROOT / "src" / "colontwin" / "scenes" / "catalogue"
 BENCH_ORDER = ["geometry", "geometry_order", "ep", "mechanics", "mechanics_axisymmetric", "fmi", "coupled", "mpi",
                "stress", "front", "front_section", "lumen", "scenes"]
