@@ -24,6 +24,7 @@ from typing import Any, Iterable, Mapping
 from colontwin.parameters import ParameterSet
 from colontwin.scenes import studies
 from colontwin.scenes.overrides import Override, as_overrides, parse_set, parse_value
+from colontwin.scenes.plan import RunPlan, resolve_plan
 from colontwin.scenes.schema import (
     GEOMETRY,
     GEOMETRY_KEYS,
@@ -36,8 +37,8 @@ from colontwin.scenes.schema import (
 )
 from colontwin.scenes.studies import STUDIES, Study
 
-__all__ = ["CATALOGUE", "GEOMETRY", "GEOMETRY_KEYS", "RUN", "STUDIES", "Override", "Scene", "SceneError", "Study",
-           "catalogue", "describe", "load", "parse_set", "parse_value", "sections"]
+__all__ = ["CATALOGUE", "GEOMETRY", "GEOMETRY_KEYS", "RUN", "STUDIES", "Override", "RunPlan", "Scene", "SceneError",
+           "Study", "catalogue", "describe", "load", "parse_set", "parse_value", "resolve_plan", "sections"]
 
 log = logging.getLogger(__name__)
 
@@ -62,7 +63,8 @@ class Scene:
     raw: dict[str, Any] = field(default_factory=dict, repr=False)
     origins: dict[str, dict[str, str]] = field(default_factory=dict, repr=False)
 
-    # The sections the solvers read by name; any other section (a group added later) by attribute or section().
+    # The sections the solvers read by name (the parameter groups and run); any other section (a group added later) by
+    # attribute or section().
     @property
     def ep(self) -> ParameterSet:
         return self.sections["ep"]
@@ -74,6 +76,10 @@ class Scene:
     @property
     def patch(self) -> ParameterSet:
         return self.sections["patch"]
+
+    @property
+    def lumen(self) -> ParameterSet:
+        return self.sections["lumen"]
 
     @property
     def run(self) -> ParameterSet:
