@@ -124,6 +124,7 @@ def test_lost_worker_resubmitted_then_failed_after_retries(tmp_path):
 
 
 def test_resume_runs_only_what_did_not_complete(tmp_path):
+    """Ctrl-C once 2 of 4 runs completed (one worker), then --resume on a running scheduler of 2 workers."""
     out = tmp_path / "sweep"
     proc = _sweep(*EP, "--t-end", "2", *GRID, "--workers", "1", "-q", "--out", str(out))
     _wait(lambda: _completed(out) >= 2, what="2 runs completed")
@@ -133,7 +134,10 @@ def test_resume_runs_only_what_did_not_complete(tmp_path):
     before = {n for n, r in _manifest(out)["runs"].items() if r["status"] == "completed"}
     assert len(before) in (2, 3)  # the third may finish while the cluster closes
     stamps = {n: (out / n / "u_s.csv").stat().st_mtime_ns for n in before}
-    rc, stdout, err = _finish(_sweep("--resume", str(out), "--workers", "2", "-q"))
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as running:
+        rc, stdout, err = _finish(_sweep("--resume", str(out), "--scheduler", running.scheduler_address, "-q"))
     assert rc == 0, err[-3000:]
     ran = [line.split(":")[0] for line in stdout.splitlines()[:-1]]
     assert sorted(ran) == sorted(set(NAMES) - before)
@@ -193,7 +197,8 @@ def test_sweep_checks_every_run_before_submitting(capsys, tmp_path):
              (["entrainment", "--grid", "ep.D_si=0.3", "--set", "ep.D_si=0.4"], "both in --set and in --grid"),
              (["entrainment", "no_such_scene"], "no scene 'no_such_scene'"),
              (["entrainment", "entrainment"], "would both write entrainment/"),
-             (["entrainment", "--ranks", "2"], "MPI runs need --driver direct"),
+             (["healthy_3d", "--ranks", "2"], "run healthy_3d: the FMI master (--driver fmpy) is serial"),
+             (["entrainment", "--ranks", "2", "--driver", "direct"], "EP-only scenes run on one process"),
              (["entrainment", "--workers", "0"], "--workers 0: at least 1"),
              (["--resume", str(tmp_path)], "no sweep.json")]
     for k, (args, message) in enumerate(cases):

@@ -227,39 +227,46 @@ def run_scene(scene: Scene, out_dir: str | Path, preset: str = "quick", *, drive
     return rec.finish("completed")
 
 
+def serial_reason(scene: Scene, driver: str, t_end: float, resume, k: int) -> str | None:
+    """Why this run cannot run on ``k > 1`` MPI ranks (what runs on one process only: the FMI master, EP-only and
+    study scenes, resume, EP on its own mesh, a run that would write checkpoints), None when it can; ``t_end`` (s)
+    decides whether a checkpoint would be written. Also checked by ``colontwin sweep --ranks K`` before it submits."""
+    import math
+
+    from colontwin.twin.specs import ep_only
+
+    if scene.study is not None:
+        return f"study scenes run on one process: run {scene.name!r} without mpiexec ({k} ranks)"
+    if driver != "direct":
+        return f"the FMI master (--driver {driver}) is serial: on {k} MPI ranks run --driver direct"
+    if ep_only(scene):
+        return f"EP-only scenes run on one process: run {scene.name!r} without mpiexec ({k} ranks)"
+    if resume is not None:
+        return f"resume runs on one process: run --resume without mpiexec ({k} ranks)"
+    if scene.mechanics.model != "full":
+        return f"mechanics.model = {scene.mechanics.model!r} is serial: run it without mpiexec ({k} ranks)"
+    if scene.ep.mesh_preset != "same":
+        return (f"EP on its own mesh ([ep] mesh_preset = {scene.ep.mesh_preset!r}) is serial: on {k} MPI ranks run "
+                "with --set ep.mesh_preset=same")
+    every, steps = int(scene.run.checkpoint_every), math.ceil(t_end / scene.run.H - 1e-9)
+    if every and steps >= every:
+        return (f"checkpoints are serial: on {k} MPI ranks run with --set run.checkpoint_every=0 "
+                f"({steps} steps would write one every {every})")
+    return None
+
+
 def _ranks(scene: Scene, driver: str, t_end: float, resume):
     """The communicator of the run (MPI.COMM_WORLD: under ``mpiexec -n K`` the in-process driver distributes the
     mesh over the K ranks; the components and the loop run on all of them, rank 0 writes). On K > 1: ValueError for
-    what runs on one process only (the FMI master, EP-only and study scenes, resume, EP on its own mesh, a run that
-    would write checkpoints);
-    the other ranks log warnings and errors only."""
-    import math
-
+    what runs on one process only (:func:`serial_reason`); the other ranks log warnings and errors only."""
     from mpi4py import MPI
-
-    from colontwin.twin.specs import ep_only
 
     comm = MPI.COMM_WORLD
     if comm.size == 1:
         return comm
-    k = comm.size
-    if scene.study is not None:
-        raise ValueError(f"study scenes run on one process: run {scene.name!r} without mpiexec ({k} ranks)")
-    if driver != "direct":
-        raise ValueError(f"the FMI master (--driver {driver}) is serial: on {k} MPI ranks run --driver direct")
-    if ep_only(scene):
-        raise ValueError(f"EP-only scenes run on one process: run {scene.name!r} without mpiexec ({k} ranks)")
-    if resume is not None:
-        raise ValueError(f"resume runs on one process: run --resume without mpiexec ({k} ranks)")
-    if scene.mechanics.model != "full":
-        raise ValueError(f"mechanics.model = {scene.mechanics.model!r} is serial: run it without mpiexec ({k} ranks)")
-    if scene.ep.mesh_preset != "same":
-        raise ValueError(f"EP on its own mesh ([ep] mesh_preset = {scene.ep.mesh_preset!r}) is serial: on {k} MPI "
-                         "ranks run with --set ep.mesh_preset=same")
-    every, steps = int(scene.run.checkpoint_every), math.ceil(t_end / scene.run.H - 1e-9)
-    if every and steps >= every:
-        raise ValueError(f"checkpoints are serial: on {k} MPI ranks run with --set run.checkpoint_every=0 "
-                         f"({steps} steps would write one every {every})")
+    why = serial_reason(scene, driver, t_end, resume, comm.size)
+    if why:
+        raise ValueError(why)
     if comm.rank != 0:
         logging.getLogger("colontwin").setLevel(max(logging.getLogger("colontwin").getEffectiveLevel(),
                                                      logging.WARNING))

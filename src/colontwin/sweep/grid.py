@@ -85,6 +85,18 @@ def validate(spec: RunSpec) -> None:
     _load(spec.scene, spec.sets)
 
 
+def check_ranks(specs: list[RunSpec], driver: str, k: int) -> None:
+    """SweepError naming the first run that cannot run on ``k > 1`` MPI ranks
+    (:func:`colontwin.coupling.scene.serial_reason`)."""
+    from colontwin.coupling.scene import serial_reason
+
+    for spec in specs:
+        scene = _load(spec.scene, spec.sets)
+        why = serial_reason(scene, driver, float(scene.run.t_end), None, k)
+        if why:
+            raise SweepError(f"--ranks {k}: run {spec.name}: {why}")
+
+
 def plan(scene_args: list[str], axis_texts: list[str], sets: list[str]) -> list[RunSpec]:
     """The runs of ``scene_args`` x the grid ``axis_texts``, with the common ``sets`` (``SECTION.KEY=VALUE``
     texts), each validated (SceneError / SweepError); the healthy references first for each scene."""

@@ -27,9 +27,9 @@ def start(folder: str | Path, scene_args: list[str], axes: list[str], sets: list
           opts: ClusterOptions, progress: bool = True, fmu_seed: str | None = None) -> tuple[Manifest, list]:
     """Plan, validate and run a new sweep into ``folder``; (manifest, results of this session)."""
     opts.check()
-    if opts.ranks > 1 and driver != "direct":
-        raise SweepError(f"--ranks {opts.ranks}: the FMI master is serial; MPI runs need --driver direct")
     specs = grid.plan(scene_args, axes, sets)
+    if opts.ranks > 1:
+        grid.check_ranks(specs, driver, opts.ranks)
     folder = Path(folder)
     if folder.exists() and not folder.is_dir():
         raise SweepError(f"--out {folder}: exists and is not a folder")
@@ -53,6 +53,8 @@ def resume(folder: str | Path, opts: ClusterOptions, progress: bool = True) -> t
         grid.validate(spec)
     opts = ClusterOptions(**{**opts.__dict__, "ranks": manifest.settings["ranks"]})
     opts.check()
+    if opts.ranks > 1:
+        grid.check_ranks(manifest.specs(), manifest.settings["driver"], opts.ranks)
     return manifest, execute(manifest, opts, progress)
 
 
