@@ -22,10 +22,10 @@ def cache(tmp_path_factory):
     return tmp_path_factory.mktemp("meshes")
 
 
-@pytest.fixture(scope="module")
-def layered(cache):
+@pytest.fixture(scope="module", params=GL.CELLS)
+def layered(cache, request):
     """The paper's tube and patch, 1 cm cells (patch 0.3 cm), 3 layers through the wall (2 in the patch)."""
-    return GL.build_layered(mesh_size=1.0, n_r=3, patch=PatchSpec(), cache_dir=cache)
+    return GL.build_layered(mesh_size=1.0, n_r=3, patch=PatchSpec(), cache_dir=cache, cell=request.param)
 
 
 def _integrals(geom, integrand_fn, measure="dx"):
@@ -36,13 +36,13 @@ def _integrals(geom, integrand_fn, measure="dx"):
                                                                                            else d(tag))))
 
 
-def test_cells_are_curved_hexahedra(layered):
+def test_cells_are_curved_and_layered(layered):
     m = layered.mesh
-    assert m.topology.cell_type == dolfinx.mesh.CellType.hexahedron and m.geometry.cmaps[0].degree == 2
+    assert m.topology.cell_type.name in GL.CELLS and m.geometry.cmaps[0].degree == 2
     D = dolfinx.fem.functionspace(m, ("DG", 0))
     detJ = dolfinx.fem.Function(D)
     detJ.interpolate(dolfinx.fem.Expression(ufl.JacobianDeterminant(m), D.element.interpolation_points))
-    assert detJ.x.array.min() > 0.0  # right-handed (s, z, r) cells, none folded
+    assert detJ.x.array.min() > 0.0  # positively oriented cells, none folded
     r = np.hypot(m.geometry.x[:, 0], m.geometry.x[:, 1])
     radii = GL.layer_radii(RI, W, 3, 0.3)
     assert np.allclose(radii, [2.5, 2.65, 2.8, 3.0])  # an interface at the patch's deep face r_i + h
@@ -53,7 +53,7 @@ def test_cells_are_curved_hexahedra(layered):
 def test_patch_volume_and_tags(layered):
     vol = _integrals(layered, lambda m: dolfinx.fem.Constant(m, 1.0))
     exact = PatchSpec().volume(RI)
-    assert abs(vol(TAGS["patch"]) / exact - 1) < 1e-4  # measured 1e-6 (Q2 geometry of the ellipse and cylinders)
+    assert abs(vol(TAGS["patch"]) / exact - 1) < 1e-4  # measured 1.3e-6 (hexahedra), 2.5e-6 (tetrahedra)
     assert abs(vol() / (math.pi * ((RI + W) ** 2 - RI**2) * L) - 1) < 1e-4
     assert abs(vol(TAGS["tissue"]) + vol(TAGS["patch"]) - vol()) < 1e-9
     area = _integrals(layered, lambda m: dolfinx.fem.Constant(m, 1.0), "ds")
@@ -80,13 +80,16 @@ def test_patch_volume_and_tags(layered):
 
 
 def test_cache_and_validation(cache, layered):
-    again = GL.build_layered(mesh_size=1.0, n_r=3, patch=PatchSpec(), cache_dir=cache)
+    cell = layered.mesh.topology.cell_type.name
+    again = GL.build_layered(mesh_size=1.0, n_r=3, patch=PatchSpec(), cache_dir=cache, cell=cell)
     assert again.msh_path == layered.msh_path and again.msh_path.name.startswith("layered-")
     assert GL.build_layered(length=2.0, mesh_size=1.0, n_r=2, cache_dir=cache).msh_path != layered.msh_path
     with pytest.raises(ValueError, match="n_r"):
         GL.build_layered(mesh_size=1.0, n_r=1, patch=PatchSpec(), cache_dir=cache)  # no interface at r_i + h
     with pytest.raises(ValueError, match="n_r"):
         GL.build_layered(mesh_size=1.0, n_r=0, cache_dir=cache)
+    with pytest.raises(ValueError, match="cell"):
+        GL.build_layered(mesh_size=1.0, cell="prism", cache_dir=cache)
     with pytest.raises(ValueError, match="aspect"):
         GL.build_layered(mesh_size=1.0, aspect=-1.0, cache_dir=cache)
     assert GL.ep_preset_of("layered") in ("quick", "default", "fine") and GL.ep_preset_of("quick") is None
@@ -103,4 +106,12 @@ def test_fibres_unit_and_orthogonal(layered):
     X = f.n_l.function_space.tabulate_dof_coordinates()
     e_r = np.c_[X[:, :2] / np.hypot(X[:, 0], X[:, 1])[:, None], np.zeros(len(X))]
     assert np.abs(vec["n_l"][:, 2]).min() > 1 - 1e-4  # measured 6e-6 (an angle of 3e-3 rad at the patch)
-    assert np.sum(vec["n_r"] * e_r, axis=1).min() > 0.999
+    cos_r = np.sum(vec["n_r"] * e_r, axis=1)  # n_r is recovered at first order (docs/model/geometry.md, Fibres)
+    assert cos_r.min() > 0.99 and cos_r.mean() > 0.999  # measured min 0.9995 (hexahedra), 0.996 (tetrahedra)
+
+
+def test_presets_are_named_on_the_command_line():
+    from colontwin import cli_parser, geometry
+
+    assert cli_parser.PRESET_NAMES == [*geometry.PRESETS, *GL.LAYERED_PRESETS]
+    assert all(spec["ep"] in geometry.PRESETS for spec in GL.LAYERED_PRESETS.values())

@@ -10,6 +10,10 @@ import logging
 
 DESCRIPTION = "colontwin command line: check, mesh, scenes, run (--resume), sweep, compare"
 
+#: --preset: the tetrahedral presets (colontwin.geometry.PRESETS) and the layered mechanics meshes
+#: (colontwin.geometry_layered.LAYERED_PRESETS; not imported: the parser loads no dolfinx; tests/test_geometry_layered.py checks)
+PRESET_NAMES = ["quick", "default", "fine", "layered_quick", "layered"]
+
 
 class _Set(argparse.Action):
     """``--set SECTION.KEY=VALUE``, and the shorthands (``--t-end T`` is ``--set run.t_end=T``: ``const``) into one
@@ -50,7 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("check", parents=[common], help="prove the installed stack works")
     m = sub.add_parser("mesh", parents=[common], help="build the colon mesh and fibres, write them for ParaView")
     m.add_argument("--quick", action="store_true", help="the quick preset (same as --preset quick)")
-    m.add_argument("--preset", default=None, choices=["quick", "default", "fine"])
+    m.add_argument("--preset", default=None, choices=PRESET_NAMES)
     m.add_argument("--r-max", dest="r_max", type=float, default=None, help="patch axial semi-axis (cm)")
     m.add_argument("--no-patch", dest="no_patch", action="store_true", help="a tube without the patch")
     m.add_argument("--out", default="out/mesh", help="output folder")
@@ -71,7 +75,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="continue the run in DIR from its newest intact checkpoint, with the scene, overrides, "
                    "preset and driver it was started with (no SCENE, --set or --out)")
     r.add_argument("--quick", action="store_true", help="the quick preset (same as --preset quick)")
-    r.add_argument("--preset", default="default", choices=["quick", "default", "fine"])
+    r.add_argument("--preset", default="default", choices=PRESET_NAMES)
     _add_set(r)
     for flag, key, metavar, what in (("--t-end", "t_end", "T", "simulated time after warm-up (s)"),
                                      ("--H", "H", "H", "communication step (s)"),
@@ -114,7 +118,7 @@ def _add_sweep(sub, common: argparse.ArgumentParser) -> None:
     w.add_argument("--resume", default=None, metavar="DIR",
                    help="continue the sweep in DIR: its runs that did not complete, from their checkpoints")
     w.add_argument("--quick", action="store_true", help="the quick preset (same as --preset quick)")
-    w.add_argument("--preset", default="default", choices=["quick", "default", "fine"])
+    w.add_argument("--preset", default="default", choices=PRESET_NAMES)
     w.add_argument("--driver", default="fmpy", choices=["fmpy", "direct"])
     _add_set(w)
     for flag, key, metavar in (("--t-end", "t_end", "T"), ("--H", "H", "H"), ("--warmup", "warmup", "W")):

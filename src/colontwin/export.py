@@ -24,7 +24,7 @@ import ufl
 from mpi4py import MPI
 
 from colontwin.fibres import compute_fibres
-from colontwin.geometry import TAGS, ColonGeometry, PatchSpec, build_preset, patch_cells
+from colontwin.geometry import TAGS, ColonGeometry, PatchSpec, patch_cells
 
 
 def summary(geometry: ColonGeometry) -> dict[str, Any]:
@@ -82,7 +82,9 @@ def write_paraview(geometry: ColonGeometry, out: str | Path, theta: float | None
 def export_mesh(preset: str = "default", patch: PatchSpec | None = PatchSpec(), out: str | Path = "out/mesh",
                 cache_dir: str | Path | None = None) -> dict[str, Any]:
     """Build (or load) a preset, write it for ParaView into ``out``, print the one-line summary; returns it."""
-    geometry = build_preset(preset, patch=patch, cache_dir=cache_dir)
+    from colontwin.geometry_layered import build_mesh_preset
+
+    geometry = build_mesh_preset(preset, patch=patch, cache_dir=cache_dir)
     out = write_paraview(geometry, out)
     s = summary(geometry)
     if geometry.mesh.comm.rank == 0:

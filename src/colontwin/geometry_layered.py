@@ -40,7 +40,7 @@ from colontwin.geometry import TAGS, ColonGeometry, PatchSpec
 log = logging.getLogger(__name__)
 
 #: Bumped whenever the layered construction changes (part of the cache key with geometry.GEOMETRY_VERSION).
-LAYERED_VERSION = 1
+LAYERED_VERSION = 2
 
 #: Layered presets of the paper's tube: in-plane size (cm), cells through the wall, circumferential aspect, and the
 #: tetrahedral preset the EP runs on when the scene says ``[ep] mesh_preset = 'same'`` (the EP is not run on hexes).
@@ -48,6 +48,13 @@ LAYERED_PRESETS: dict[str, dict[str, Any]] = {
     "layered_quick": {"mesh_size": 0.5, "n_r": 2, "aspect": 2.0, "ep": "quick"},
     "layered": {"mesh_size": 0.25, "n_r": 4, "aspect": 2.0, "ep": "default"},
 }
+
+#: Cell kinds: Q2 hexahedra (quadrangles extruded) or P2 tetrahedra (triangles extruded to prisms, 3 tetrahedra each)
+CELLS = ("hexahedron", "tetrahedron")
+
+# gmsh tetrahedron10 / triangle6 edges (vertex pairs) after the vertices
+_TET10 = [(0, 1), (1, 2), (0, 2), (0, 3), (2, 3), (1, 3)]
+_TRI6 = [(0, 1), (1, 2), (0, 2)]
 
 # gmsh hexahedron27 nodes as (quadrangle9 node, radial level 0/1/2 of the layer): vertices 0-7, edges (0,1) (0,3)
 # (0,4) (1,2) (1,5) (2,3) (2,6) (3,7) (4,5) (4,7) (5,6) (6,7), faces (0,1,2,3) (0,1,4,5) (0,3,4,7) (1,2,5,6)
@@ -78,7 +85,7 @@ def layer_radii(inner_radius: float, wall_thickness: float, n_r: int, patch_thic
 
 
 def _parameters(length, inner_radius, wall_thickness, mesh_size, patch, patch_mesh_size, refine_margin, n_r,
-                aspect) -> dict:
+                aspect, cell="hexahedron") -> dict:
     params = _g._parameters(length, inner_radius, wall_thickness, mesh_size, patch, patch_mesh_size, refine_margin,
                             geometry_order=2)
     if isinstance(n_r, bool) or int(n_r) != n_r or n_r < 1:
@@ -86,7 +93,9 @@ def _parameters(length, inner_radius, wall_thickness, mesh_size, patch, patch_me
     aspect = _g._positive("aspect", aspect)
     h = params["patch"]["thickness"] if params["patch"] else None
     layer_radii(params["inner_radius"], params["wall_thickness"], int(n_r), h)  # validates n_r against the patch
-    params.update(mesh_type="layered", n_r=int(n_r), aspect=aspect, layered_version=LAYERED_VERSION)
+    if cell not in CELLS:
+        raise ValueError(f"parameter 'cell' must be one of {CELLS}, got {cell!r}")
+    params.update(mesh_type="layered", n_r=int(n_r), aspect=aspect, cell=cell, layered_version=LAYERED_VERSION)
     return params
 
 
@@ -96,6 +105,7 @@ def _surface_mesh(params: dict) -> dict:
     occ = gmsh.model.occ
     L, ri, ms, a = params["length"], params["inner_radius"], params["mesh_size"], params["aspect"]
     patch = PatchSpec(**params["patch"]) if params["patch"] else None
+    hexes = params["cell"] == "hexahedron"
     s_c = ri * math.radians(patch.center_angle) if patch else 0.0
     width = 2.0 * math.pi * ri / a  # the scaled plane: sigma = s / aspect
     sig0 = s_c / a - 0.5 * width
@@ -150,9 +160,10 @@ def _surface_mesh(params: dict) -> dict:
         fields.setAsBackgroundMesh(both)
     for name, value in {
         "Mesh.MeshSizeFromPoints": 0, "Mesh.MeshSizeFromCurvature": 0, "Mesh.MeshSizeExtendFromBoundary": 0,
-        "Mesh.MeshSizeMax": ms, "Mesh.MeshSizeMin": 0.0, "Mesh.Algorithm": 8, "Mesh.RecombineAll": 1,
+        "Mesh.MeshSizeMax": ms, "Mesh.MeshSizeMin": 0.0, "Mesh.Algorithm": 8 if hexes else 6,
+        "Mesh.RecombineAll": int(hexes),
         "Mesh.RecombinationAlgorithm": 3, "Mesh.RandomSeed": 1, "Mesh.ElementOrder": 2, "Mesh.SecondOrderLinear": 0,
-        "Mesh.HighOrderOptimize": 0, "Mesh.SaveAll": 0,
+        "Mesh.HighOrderOptimize": 2, "Mesh.SaveAll": 0,
     }.items():
         gmsh.option.setNumber(name, value)
     gmsh.model.mesh.generate(2)
@@ -167,10 +178,10 @@ def _surface_mesh(params: dict) -> dict:
     for _, surf in gmsh.model.getEntities(2):
         types, _, nodes = gmsh.model.mesh.getElements(2, surf)
         for t, n in zip(types, nodes):
-            if t != 10:
-                raise RuntimeError(f"layered mesh: the surface mesh has elements of gmsh type {t}, not quadrangle9 "
-                                   "(full-quad recombination failed)")
-            q = np.asarray(n, dtype=np.int64).reshape(-1, 9)
+            if t != (10 if hexes else 9):
+                raise RuntimeError(f"layered mesh: the surface mesh has elements of gmsh type {t}, not "
+                                   f"{'quadrangle9 (full-quad recombination failed)' if hexes else 'triangle6'}")
+            q = np.asarray(n, dtype=np.int64).reshape(-1, 9 if hexes else 6)
             quads.append(q)
             in_patch.append(np.full(q.shape[0], surf in patch_surfaces))
     quads, in_patch = np.concatenate(quads), np.concatenate(in_patch)
@@ -181,6 +192,10 @@ def _surface_mesh(params: dict) -> dict:
             types, _, nodes = gmsh.model.mesh.getElements(1, c)
             lines += [np.asarray(n, dtype=np.int64).reshape(-1, 3) for t, n in zip(types, nodes) if t == 8]
         ends[key] = np.concatenate(lines)
+    remap = np.vectorize(lambda t: master.get(int(t), int(t)), otypes=[np.int64])
+    if not hexes:  # tetrahedra may have either orientation
+        return {"xy": xy, "quads": quads, "quads_merged": remap(quads), "in_patch": in_patch,
+                "ends": {k: remap(v) for k, v in ends.items()}}
     # orientation: counter-clockwise quadrangles in (s, z) give right-handed (s, z, r) hexahedra
     p = np.array([xy[int(t)] for t in quads[:, :3].ravel()]).reshape(-1, 3, 2)
     p[..., 0] = np.where(p[..., 0] - p[:, :1, 0] > 0.5 * a * width, p[..., 0] - a * width, p[..., 0])
@@ -189,7 +204,6 @@ def _surface_mesh(params: dict) -> dict:
     cross = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
     flip = cross < 0
     quads[flip] = quads[flip][:, [0, 3, 2, 1, 7, 6, 5, 4, 8]]
-    remap = np.vectorize(lambda t: master.get(int(t), int(t)), otypes=[np.int64])
     return {"xy": xy, "quads": quads, "quads_merged": remap(quads), "in_patch": in_patch,
             "ends": {k: remap(v) for k, v in ends.items()}}
 
@@ -227,9 +241,78 @@ def _extrude(params: dict, surface: dict) -> dict:
     return {"x": x, "hexes": np.concatenate(hexes), "cell_tag": np.concatenate(cell_tag), "facets": facets}
 
 
+def _extrude_tets(params: dict, surface: dict) -> dict:
+    """Tetrahedron10 cells: each triangle6 extruded through each layer to a prism, split into 3 tetrahedra by the
+    rule that a quadrilateral face's diagonal starts at its lowest-numbered vertex (the same diagonal from both sides,
+    so the split conforms); the mid-edge nodes are the (2-D node, level) nodes of the extrusion, like the
+    hexahedra's."""
+    ri, w = params["inner_radius"], params["wall_thickness"]
+    patch = params["patch"]
+    radii = layer_radii(ri, w, params["n_r"], patch["thickness"] if patch else None)
+    levels = np.empty(2 * radii.size - 1)
+    levels[0::2], levels[1::2] = radii, 0.5 * (radii[:-1] + radii[1:])
+    n_levels = levels.size
+    tris = surface["quads_merged"]
+    uniq = np.unique(tris)
+    col = np.vectorize({int(t): i for i, t in enumerate(uniq)}.get, otypes=[np.int64])
+    tris, n_col = col(tris), uniq.size
+    s_z = np.array([surface["xy"][int(t)] for t in uniq])
+    S, Lv = np.meshgrid(s_z[:, 0], levels, indexing="ij")
+    Z = np.repeat(s_z[:, 1], n_levels).reshape(-1, n_levels)
+    x = np.stack([Lv * np.cos(S / ri), Lv * np.sin(S / ri), Z], axis=-1).reshape(-1, 3)
+    # the 2-D mid-edge node of each triangle edge, keyed by its vertex pair
+    pairs = np.concatenate([tris[:, list(e)] for e in _TRI6])
+    keys = np.minimum(pairs[:, 0], pairs[:, 1]) * n_col + np.maximum(pairs[:, 0], pairs[:, 1])
+    mids = np.concatenate([tris[:, 3 + k] for k in range(3)])
+    keys, first = np.unique(keys, return_index=True)
+    mids = mids[first]
+
+    def node(n, lev):  # gmsh tag of the node (2-D column n, level lev)
+        return n * n_levels + lev + 1
+
+    def mid(n1, l1, n2, l2):  # the mid-edge node of the edge (n1, l1) - (n2, l2)
+        k = np.searchsorted(keys, np.minimum(n1, n2) * n_col + np.maximum(n1, n2))
+        return node(np.where(n1 == n2, n1, mids[np.minimum(k, keys.size - 1)]), (l1 + l2) // 2)
+
+    def cells10(vn, vl, edges):  # vertices (n, level) -> the quadratic simplex's gmsh nodes
+        return np.column_stack([node(vn[:, i], vl[:, i]) for i in range(vn.shape[1])] +
+                               [mid(vn[:, i], vl[:, i], vn[:, j], vl[:, j]) for i, j in edges])
+
+    a, b, c = np.sort(tris[:, :3], axis=1).T
+    tets, cell_tag = [], []
+    h_patch = patch["thickness"] if patch else 0.0
+    for k in range(radii.size - 1):
+        lo, hi = 2 * k, 2 * k + 2
+        for vn, vl in (((a, b, c, c), (lo, lo, lo, hi)), ((a, b, b, c), (lo, lo, hi, hi)),
+                       ((a, a, b, c), (lo, hi, hi, hi))):
+            vn = np.column_stack(vn)
+            tets.append(cells10(vn, np.broadcast_to(np.array(vl), vn.shape), _TET10))
+            in_p = surface["in_patch"] & (radii[k + 1] <= ri + h_patch + 1e-9 * w)
+            cell_tag.append(np.where(in_p, TAGS["patch"], TAGS["tissue"]))
+    facets = {}
+    for key, lev in (("inner", 0), ("outer", n_levels - 1)):
+        facets[key] = cells10(tris[:, :3], np.full((tris.shape[0], 3), lev), _TRI6)
+    for key, lines in surface["ends"].items():
+        ln = col(lines)
+        lo_n, hi_n = np.minimum(ln[:, 0], ln[:, 1]), np.maximum(ln[:, 0], ln[:, 1])
+        parts = []
+        for k in range(radii.size - 1):
+            lo, hi = 2 * k, 2 * k + 2
+            for vn, vl in (((lo_n, hi_n, hi_n), (lo, lo, hi)), ((lo_n, hi_n, lo_n), (lo, hi, hi))):
+                vn = np.column_stack(vn)
+                parts.append(cells10(vn, np.broadcast_to(np.array(vl), vn.shape), _TRI6))
+        facets[key] = np.concatenate(parts)
+    tets = np.concatenate(tets)
+    v = x[tets[:, :4] - 1]
+    flip = np.einsum("ij,ij->i", np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), v[:, 3] - v[:, 0]) < 0
+    tets[flip] = tets[flip][:, [1, 0, 2, 3, 4, 6, 5, 9, 8, 7]]  # positively oriented (swap vertices 0 and 1)
+    return {"x": x, "hexes": tets, "cell_tag": np.concatenate(cell_tag), "facets": facets, "types": (11, 9)}
+
+
 def _write_model(mesh: dict) -> None:
     """The extruded mesh as a discrete gmsh model: one volume per cell tag, one surface per facet tag."""
     x, hexes, cell_tag = mesh["x"], mesh["hexes"], mesh["cell_tag"]
+    cell_type, facet_type = mesh.get("types", (12, 10))  # gmsh hexahedron27 / quadrangle9 by default
     used = np.unique(hexes)
     gmsh.model.addDiscreteEntity(3, 1)
     gmsh.model.mesh.addNodes(3, 1, used, x[used - 1].ravel())
@@ -241,13 +324,13 @@ def _write_model(mesh: dict) -> None:
             continue
         if vol != 1:
             gmsh.model.addDiscreteEntity(3, vol)
-        gmsh.model.mesh.addElementsByType(vol, 12, np.arange(next_tag, next_tag + cells.shape[0]), cells.ravel())
+        gmsh.model.mesh.addElementsByType(vol, cell_type, np.arange(next_tag, next_tag + cells.shape[0]), cells.ravel())
         next_tag += cells.shape[0]
         gmsh.model.addPhysicalGroup(3, [vol], tag, names[tag])
     for surf, key in enumerate(("inner", "outer", "proximal", "distal"), start=1):
         f = mesh["facets"][key]
         gmsh.model.addDiscreteEntity(2, surf)
-        gmsh.model.mesh.addElementsByType(surf, 10, np.arange(next_tag, next_tag + f.shape[0]), f.ravel())
+        gmsh.model.mesh.addElementsByType(surf, facet_type, np.arange(next_tag, next_tag + f.shape[0]), f.ravel())
         next_tag += f.shape[0]
         gmsh.model.addPhysicalGroup(2, [surf], TAGS[key], key)
 
@@ -257,14 +340,15 @@ def _build_model(params: dict) -> None:
     surface = _surface_mesh(params)
     gmsh.model.remove()
     gmsh.model.add(f"colontwin-layered-{os.getpid()}")
-    _write_model(_extrude(params, surface))
+    _write_model((_extrude if params["cell"] == "hexahedron" else _extrude_tets)(params, surface))
+    _g._check_jacobians()  # a quadratic cell folded by a strongly curved patch outline raises here
     gmsh.option.setNumber("Mesh.Binary", 1)
 
 
 def build_layered(length: float = 50.0, inner_radius: float = 2.5, wall_thickness: float = 0.5,
                   mesh_size: float = 0.5, patch: PatchSpec | Mapping[str, Any] | None = None,
                   comm: MPI.Comm = MPI.COMM_WORLD, cache_dir: str | Path | None = None, *, n_r: int = 4,
-                  aspect: float = 1.0, patch_mesh_size: float | None = None,
+                  aspect: float = 1.0, cell: str = "hexahedron", patch_mesh_size: float | None = None,
                   refine_margin: float | None = None) -> ColonGeometry:
     """The colon segment (cm) as curved hexahedra, ``n_r`` layers through the wall (a layer interface at the
     patch's deep face), in-plane size ``mesh_size`` along z and ``aspect`` x mesh_size around (cm), refined to
@@ -272,7 +356,7 @@ def build_layered(length: float = 50.0, inner_radius: float = 2.5, wall_thicknes
     every parameter, the gmsh version and both construction versions). Invalid input raises ValueError naming the
     parameter."""
     params = _parameters(length, inner_radius, wall_thickness, mesh_size, patch, patch_mesh_size, refine_margin,
-                         n_r, aspect)
+                         n_r, aspect, cell)
     root = Path(cache_dir) if cache_dir is not None else _g.default_cache_dir()
     msh_path = root / f"layered-{_g._cache_key(params)}.msh"
     error = None
@@ -294,6 +378,14 @@ def build_layered_preset(name: str, patch: PatchSpec | Mapping[str, Any] | None 
     """The paper's tube at a layered preset (:data:`LAYERED_PRESETS`)."""
     spec = {k: v for k, v in LAYERED_PRESETS[name].items() if k != "ep"}
     return build_layered(patch=patch, comm=comm, cache_dir=cache_dir, **spec)
+
+
+def build_mesh_preset(name: str, patch: PatchSpec | Mapping[str, Any] | None = PatchSpec(), **kw) -> ColonGeometry:
+    """The mechanics mesh of a run's preset: layered (:data:`LAYERED_PRESETS`) or tetrahedral
+    (:data:`colontwin.geometry.PRESETS`); ``kw``: ``comm``, ``cache_dir``."""
+    if name in LAYERED_PRESETS:
+        return build_layered_preset(name, patch=patch, **kw)
+    return _g.build_preset(name, patch=patch, **kw)
 
 
 def ep_preset_of(name: str) -> str | None:

@@ -46,8 +46,9 @@ def cell_diameter(mesh):
         return ufl.CellDiameter(mesh)
     tdim = mesh.topology.dim
     n = mesh.topology.index_map(tdim).size_local + mesh.topology.index_map(tdim).num_ghosts
-    x = mesh.geometry.x[mesh.geometry.dofmaps[0][:n, : tdim + 1]]  # vertices come first
-    d = [np.linalg.norm(x[:, a] - x[:, b], axis=1) for a in range(tdim + 1) for b in range(a)]
+    nv = {"hexahedron": 8, "quadrilateral": 4}.get(mesh.topology.cell_type.name, tdim + 1)
+    x = mesh.geometry.x[mesh.geometry.dofmaps[0][:n, :nv]]  # vertices come first
+    d = [np.linalg.norm(x[:, a] - x[:, b], axis=1) for a in range(nv) for b in range(a)]
     Q0 = dolfinx.fem.functionspace(mesh, ("DG", 0))
     h = dolfinx.fem.Function(Q0, name="h_K")
     h.x.array[Q0.dofmap.list[:n, 0]] = np.max(d, axis=0)

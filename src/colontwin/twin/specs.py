@@ -60,12 +60,16 @@ def slaves(scene) -> tuple[str, ...]:
 
 def ep_preset(scene, preset: str) -> str | None:
     """The geometry preset of the EP mesh of ``scene`` run on ``preset``: None when it is the mechanics mesh
-    ('same' or ``preset`` itself). Both drivers build another one (for the FMI master ColonEP carries it,
-    :func:`colon_specs`); :class:`colontwin.errors.SceneError` (``colontwin.scenes.SceneError``) for an EP-only run
-    (there ``--preset`` is the EP mesh)."""
+    ('same' or ``preset`` itself; with a layered ``preset`` 'same' is that preset's tetrahedral EP mesh,
+    :data:`colontwin.geometry_layered.LAYERED_PRESETS`). Both drivers build another one (for the FMI master ColonEP
+    carries it, :func:`colon_specs`); :class:`colontwin.errors.SceneError` (``colontwin.scenes.SceneError``) for an
+    EP-only run (there ``--preset`` is the EP mesh)."""
     from colontwin.errors import SceneError
+    from colontwin.geometry_layered import ep_preset_of
 
     name = scene.ep.mesh_preset
+    if name == "same" and ep_preset_of(preset) is not None and not ep_only(scene):
+        name = ep_preset_of(preset)  # a layered mechanics mesh: the EP stays on its tetrahedral preset
     if name in ("same", preset):
         return None
     where = f"scene {scene.name}: [ep] mesh_preset = {name!r} (the mechanics on {preset!r})"
@@ -96,9 +100,10 @@ def colon_specs(adapters: str | Path, preset: str = "quick", scene=None) -> list
     :func:`run_preset`, as ``colontwin run`` does) and optional ``scene`` (its patch shape); ``adapters``: the
     folder holding ``ColonEP.py`` and ``ColonMechanics.py``."""
     from colontwin.geometry import PatchSpec, build_preset
+    from colontwin.geometry_layered import build_mesh_preset
     preset = run_preset(scene, preset)
     patch = scene.patch_spec() if scene is not None else PatchSpec()
-    geometry = build_preset(preset, patch=patch)
+    geometry = build_mesh_preset(preset, patch=patch)
     resources = {"colon.msh": Path(geometry.msh_path), "colon.json": Path(geometry.msh_path).with_suffix(".json")}
     config = {"preset": preset, "mesh": "colon.msh", "scene": None if scene is None else scene.name,
               "geometry": None if scene is None else dict(scene.geometry), "n_profile": n_profile(scene),
