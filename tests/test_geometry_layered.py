@@ -115,3 +115,13 @@ def test_presets_are_named_on_the_command_line():
 
     assert cli_parser.PRESET_NAMES == [*geometry.PRESETS, *GL.LAYERED_PRESETS]
     assert all(spec["ep"] in geometry.PRESETS for spec in GL.LAYERED_PRESETS.values())
+
+
+def test_a_layered_run_keeps_the_ep_on_tetrahedra():
+    from colontwin import scenes
+    from colontwin.twin.specs import ep_preset
+
+    scene = scenes.load("stiff_patch")
+    assert ep_preset(scene, "layered") == GL.LAYERED_PRESETS["layered"]["ep"]  # [ep] mesh_preset = 'same'
+    assert ep_preset(scene, "default") is None
+    assert ep_preset(scenes.load("stiff_patch", {"ep": {"mesh_preset": "fine"}}), "layered") == "fine"

@@ -78,14 +78,13 @@ def inprocess_components(scene: Scene, preset: str = "quick", geometry=None) -> 
     """The twin's components in process (stepping order) on ``geometry`` (default: the preset's mesh with the
     scene's patch); returns (steppers, geometry)."""
     from colontwin.coupling.inprocess import ComponentStepper
-    from colontwin.geometry_layered import build_mesh_preset
     from colontwin.lumen import cell_centres
     from colontwin.manometry import sensor_z
     from colontwin.twin.components import LumenComponent, MechanicsComponent
-    from colontwin.twin.specs import LABELS, has_lumen, n_profile, two_way
+    from colontwin.twin.specs import LABELS, has_lumen, n_profile, run_geometry, two_way
     from colontwin.twin.transfer import ep_component
 
-    geo = geometry if geometry is not None else build_mesh_preset(preset, patch=scene.patch_spec())
+    geo = geometry if geometry is not None else run_geometry(scene, preset)
     z = sensor_z(geo.length)
     mechanics_class = MechanicsComponent
     if scene.mechanics.model == "axisymmetric":  # the (r, z) section model (scenes without a patch)

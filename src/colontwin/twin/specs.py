@@ -90,6 +90,14 @@ def run_preset(scene, preset: str) -> str:
     return preset
 
 
+def run_geometry(scene, preset: str):
+    """The mechanics mesh of ``scene`` on ``preset`` with the scene's patch: tetrahedral or layered
+    (:func:`colontwin.geometry_layered.build_mesh_preset`)."""
+    from colontwin.geometry_layered import build_mesh_preset
+
+    return build_mesh_preset(preset, patch=scene.patch_spec())
+
+
 def n_profile(scene) -> int:
     """Lumen stations M baked into ColonMechanics and ColonLumen (0: no lumen)."""
     return int(scene.section("lumen").n_profile) if has_lumen(scene) else 0
