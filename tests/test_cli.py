@@ -216,15 +216,15 @@ def test_scenes_lists_and_shows_the_resolved_scene(capsys, tmp_path):
 
 
 def test_a_new_parameter_group_is_a_section(monkeypatch, calls, capsys):
-    monkeypatch.setitem(parameters.GROUPS, "lumen", {"p_lumen": Param("p_lumen", 0.0, "kPa", "luminal pressure",
+    monkeypatch.setitem(parameters.GROUPS, "bolus", {"p_bolus": Param("p_bolus", 0.0, "kPa", "bolus pressure",
                                                                       lo=0)})
-    assert cli.main(["run", "healthy_3d", "--set", "lumen.p_lumen=1.5"]) == 0
+    assert cli.main(["run", "healthy_3d", "--set", "bolus.p_bolus=1.5"]) == 0
     scene = calls[-1][0][0]
-    assert scene.section("lumen").p_lumen == scene.lumen.p_lumen == 1.5
-    assert cli.main(["run", "healthy_3d", "--set", "lumen.p_lumen=-1"]) == 2
-    assert "'p_lumen'" in capsys.readouterr().err
+    assert scene.section("bolus").p_bolus == scene.bolus.p_bolus == 1.5
+    assert cli.main(["run", "healthy_3d", "--set", "bolus.p_bolus=-1"]) == 2
+    assert "'p_bolus'" in capsys.readouterr().err
     assert cli.main(["scenes", "healthy_3d"]) == 0
-    assert "\n[lumen]\np_lumen = 0.0  # kPa; luminal pressure\n" in capsys.readouterr().out
+    assert "\n[bolus]\np_bolus = 0.0  # kPa; bolus pressure\n" in capsys.readouterr().out
 
 
 def _cli(*argv):

@@ -167,19 +167,19 @@ def _run(args: argparse.Namespace) -> int:
         kw["driver"] = args.driver  # None or 'direct': in process; 'fmpy': in process with a note
     else:
         driver = args.driver or "fmpy"
-        from colontwin.twin.specs import ep_preset, run_preset
+        from colontwin.scenes import resolve_plan
 
-        if run_preset(scene, preset) != preset:
+        plan = resolve_plan(scene, preset)  # an EP mesh that is not built: a scene error (exit 2), before building
+        if plan.preset != preset:
             where = scene.origin("ep", "mesh_preset")
             log.info("%s: mechanics.model = 'axisymmetric' has no 3-D mesh of its own: the run's 3-D mesh is the EP's, "
                      "ep.mesh_preset = %r (%s), not %r", scene.name, scene.ep.mesh_preset,
                      "scene file" if where == scene.source else where or "default", preset)
-            preset = kw["preset"] = run_preset(scene, preset)
-        ep_preset(scene, preset)  # an EP mesh that is not built: a scene error (exit 2), before building
+            preset = kw["preset"] = plan.preset
         if driver == "direct" and run.fmu_ranks > 1:
             raise UsageError(f"run.fmu_ranks = {run.fmu_ranks} sets the FMUs' worker groups under the FMI master; "
                              "with --driver direct run on K ranks under mpiexec -n K")
-        what = "EP alone" if run.mode == "ep_only" else "coupled"
+        what = "EP alone" if plan.ep_only else "coupled"
         log.info("%s: preset %s, driver %s, %g s %s (H = %g s) after %g s EP warm-up; outputs in %s/", scene.name,
                  preset, driver, run.t_end, what, run.H, run.warmup, out)
         kw.update(driver=driver, t_end=run.t_end, fmu_dir=repo_fmus_dir())

@@ -6,7 +6,8 @@ where the sensors and the lumen stations are, which readings the run writes.
 plan and its resolution live here, and ``tests/test_plan.py`` checks that they agree with the answers the twin and
 the coupling still compute for themselves (``colontwin.twin.specs``: ``slaves``, ``run_preset``, ``ep_preset``,
 ``has_lumen``, ``two_way``, ``n_profile``; ``sensor_z`` and ``cell_centres`` at their call sites) for every
-catalogue scene; the next steps make them read the plan instead. Lengths in cm, times in s.
+catalogue scene; ``colontwin run`` (the CLI) reads its mesh from the plan, the next steps make the twin and the
+coupling read it too. Lengths in cm, times in s.
 """
 
 from __future__ import annotations
