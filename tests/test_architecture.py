@@ -9,11 +9,13 @@ cycles, lint clean.
   needs (:data:`COUPLING_PHYSICS`, each with its reason); ``paths``, ``mpi`` and ``errors`` import nothing of
   colontwin.
 * No import cycle among colontwin's modules, counting imports at module level and inside functions.
+* Tests import no benchmark script, only the benchmarks' helper modules (:data:`BENCHMARK_HELPERS`).
 * No module over :data:`MAX_LINES` lines (src, fmus, benchmarks, tools), except those in :data:`LONG_MODULES`.
 * ``ruff check`` (configuration in pyproject.toml) finds nothing.
 """
 
 import ast
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -132,6 +134,24 @@ def test_coupling_imports_no_face_and_only_the_physics_it_needs():
     extra = sorted(physics - set(COUPLING_PHYSICS))
     assert not extra, (f"coupling imports physics beyond COUPLING_PHYSICS: {extra} (call it through the twin's "
                        "components, or add it there with its reason)")
+
+
+#: the modules of benchmarks/ that are not scripts: what tests may import from there
+BENCHMARK_HELPERS = {"report", "ep_common", "stress_rows", "stress_runner", "front_variants", "front_measures"}
+
+
+def test_tests_import_no_benchmark_script():
+    scripts = {p.stem for p in (ROOT / "benchmarks").glob("*.py")} - BENCHMARK_HELPERS
+    bad = []
+    for path in sorted((ROOT / "tests").rglob("*.py")):
+        text = path.read_text()
+        if re.search(r"spec_from_file_location\([^)]*benchmarks", text):
+            bad.append(f"{path.name}: loads a file of benchmarks/")
+        for node in ast.walk(ast.parse(text)):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [node.module or ""] if isinstance(node, ast.ImportFrom) and not node.level else [])
+            bad += [f"{path.name}: imports {n}" for n in names if n.split(".")[0] in scripts]
+    assert not bad, "tests import benchmark scripts (move what they need into src or a helper): " + "; ".join(bad)
 
 
 #: one concept per module: at most this many lines
