@@ -89,6 +89,32 @@ def local_cluster(opts: ClusterOptions, n_runs: int):
         return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, resources={"ranks": opts.ranks})
 
 
+def _as_warning(record: logging.LogRecord) -> bool:
+    """Dask's errors are warnings here: a sweep's errors are its own (``colontwin: error:`` is bad input)."""
+    if record.levelno > logging.WARNING:
+        record.levelno, record.levelname = logging.WARNING, "WARNING"
+    return True
+
+
+def _dask_logs_as_ours() -> None:
+    """Dask's messages in this process (the scheduler's and the nannies': a worker lost and restarted, a run lost too
+    often) in the ``colontwin`` logger's format (the CLI's ``colontwin: warning: ...``), warnings and up; handlers
+    of their own (``LocalCluster`` sets the level of the handlers it finds on ``distributed``)."""
+    ours = [h for h in logging.getLogger("colontwin").handlers if isinstance(h, logging.StreamHandler)]
+    if not ours:
+        return
+    dask_log = logging.getLogger("distributed")
+    for h in list(dask_log.handlers):
+        dask_log.removeHandler(h)
+    for h in ours:
+        mine = logging.StreamHandler(h.stream)
+        mine.setFormatter(h.formatter)
+        mine.addFilter(_as_warning)
+        dask_log.addHandler(mine)
+    dask_log.setLevel(max(logging.WARNING, logging.getLogger("colontwin").getEffectiveLevel()))
+    dask_log.propagate = False
+
+
 class Cluster:
     """A Dask client on the cluster of ``opts`` (a context manager: closes what it started)."""
 
@@ -96,6 +122,7 @@ class Cluster:
         from distributed import Client
 
         opts.check()
+        _dask_logs_as_ours()
         self.opts, self.cluster = opts, None
         if opts.scheduler:
             self.client = Client(opts.scheduler)
