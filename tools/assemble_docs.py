@@ -21,8 +21,8 @@ DOCS = ROOT / "docs"
 
 MODEL_ORDER = ["equations", "geometry", "ep", "mechanics", "manometry", "coupling", "scenes", "fmi"]
 CATALOGUE = ROOT / "src" / "colontwin" / "scenes" / "catalogue"
-BENCH_ORDER = ["geometry", "geometry_order", "ep", "mechanics", "mechanics_axisymmetric", "fmi", "coupled", "mpi",
-               "stress", "front", "front_section", "lumen", "scenes"]
+BENCH_ORDER = ["geometry", "geometry_order", "ep", "mechanics", "mechanics_axisymmetric", "mechanics_layered", "fmi",
+               "coupled", "mpi", "stress", "front", "front_section", "lumen", "scenes"]
 
 MODEL_HEAD = """# colontwin: the model as implemented
 

@@ -42,11 +42,13 @@ log = logging.getLogger(__name__)
 #: Bumped whenever the layered construction changes (part of the cache key with geometry.GEOMETRY_VERSION).
 LAYERED_VERSION = 2
 
-#: Layered presets of the paper's tube: in-plane size (cm), cells through the wall, circumferential aspect, and the
-#: tetrahedral preset the EP runs on when the scene says ``[ep] mesh_preset = 'same'`` (the EP is not run on hexes).
+#: Layered presets of the paper's tube: axial size (cm), cells through the wall, circumferential aspect, cell kind
+#: (tetrahedra: 1.6x cheaper per warm solve than Q2 hexahedra at the same nodes), and the tetrahedral preset the EP
+#: runs on when the scene says ``[ep] mesh_preset = 'same'``. Measured in docs/benchmarks/mechanics_layered.md:
+#: neither is within 5 % of the converged section in the Lame reading (the axial resolution is what limits them).
 LAYERED_PRESETS: dict[str, dict[str, Any]] = {
-    "layered_quick": {"mesh_size": 0.5, "n_r": 2, "aspect": 2.0, "ep": "quick"},
-    "layered": {"mesh_size": 0.25, "n_r": 4, "aspect": 2.0, "ep": "default"},
+    "layered_quick": {"mesh_size": 0.5, "n_r": 2, "aspect": 2.0, "cell": "tetrahedron", "ep": "quick"},
+    "layered": {"mesh_size": 0.25, "n_r": 2, "aspect": 4.0, "cell": "tetrahedron", "ep": "default"},
 }
 
 #: Cell kinds: Q2 hexahedra (quadrangles extruded) or P2 tetrahedra (triangles extruded to prisms, 3 tetrahedra each)
