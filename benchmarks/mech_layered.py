@@ -198,9 +198,12 @@ NOTES = """
 **Reading the table.**
 
 * *Through the wall the layered mesh converges* (tests/test_mechanics_layered.py: the inner hoop stress of the
-  inflated tube at order ~2 in n_r, 1.6e-4 off at n_r = 4), and at 0.5 cm along z the 3-D layered wall is as far
-  from the reference as the section with 8 cells through the wall at the same axial size: the through-wall error is
-  gone, the axial one is left.
+  inflated tube at order ~2 in n_r, 1.6e-4 off at n_r = 4). On the wave, at 0.5 cm along z, the 3-D layered wall
+  is 0.49 (n_r = 2) and 0.41 (n_r = 4) off in the Lame reading, the section with 8 cells through the wall at the
+  same axial size 0.48: what is left is the axial error. Halving the axial size (0.25 cm, n_r = 2, 1 cm around)
+  gives 0.35 (the section at 0.25 cm: 0.26 with n_r = 8).
+* *The catheter reading meets 5 %:* 0.059 / 0.056 at 0.5 cm, 0.015 at 0.25 cm along z (3.9 GB, ~46 s per warm
+  solve in this run), and r_inner is within 3e-3 cm of the reference there.
 * *Along the tube it does not, at any size that fits here.* The section rows at n_r = 8 with n_z = 100, 200, 400,
   800 (axial cells of 0.5, 0.25, 0.125, 0.0625 cm) are the same model with the through-wall error removed: the
   Lame error falls 0.48, 0.26, 0.05, 0.014, i.e. the wave's sharp hoop-stress features at the band's edges (0.5
@@ -216,6 +219,9 @@ NOTES = """
   tetrahedra): the layered presets use tetrahedra.
 * *The catheter reading* converges much faster along z than the Lame reading (section, n_r = 8: 0.15, 0.03, 0.002
   at n_z = 100, 200, 400): it follows the wall's motion, not its inner hoop stress.
+* Verdict on issue 20's target (5 % in both readings at a cost that fits 2 cores / 16 GB): met in the catheter
+  reading (0.25 cm layered), missed in the Lame reading by 7x (0.35 at best); the Lame reading needs ~0.1 cm along
+  the tube, which the 3-D wall with a MUMPS LU cannot afford here.
 * The hexahedral row ran on a mesh built before the high-order optimisation and the Jacobian check
   (`LAYERED_VERSION` 1: gmsh's unoptimised interior high-order nodes); its solves converged, but it was not
   checked for folded cells.
@@ -230,7 +236,7 @@ def main() -> int:
     ap.add_argument("--variants", nargs="*", default=["0.5,2,2,hex", "0.5,2,2,tet", "0.5,4,2,tet", "0.25,2,4,tet"])
     ap.add_argument("--tets", nargs="*", default=[], help="tetrahedral presets for comparison (e.g. default)")
     ap.add_argument("--sections", nargs="*", default=["8,100", "8,200", "8,400", "2,800", "4,800", "4,400", "8,800",
-                                                      "2,400", "4", "8"],
+                                                      "2,400"],
                     help="section levels for comparison: n_r (n_z = 100 n_r) or n_r,n_z")
     ap.add_argument("--reference", default="16", help="n_r of the reference section")
     ap.add_argument("--rerun", action="store_true")
