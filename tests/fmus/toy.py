@@ -21,9 +21,13 @@ def build_toy(dest: Path, **config) -> Path:
 
 
 def run_host(script: str, *args, env: dict | None = None, timeout: float = 300) -> subprocess.CompletedProcess:
-    """Run ``tests/fmus/<script>`` in a fresh interpreter from an empty folder (so it imports nothing of ours)."""
+    """Run ``tests/fmus/<script>`` in a fresh interpreter from an empty folder (so it imports nothing of ours but
+    the ``colontwin`` the tests import: a work tree's src on PYTHONPATH, not the one the virtualenv installed)."""
+    import colontwin
+
     cwd = Path(args[-1]).parent if args else HERE
     full_env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH",)}
+    full_env["PYTHONPATH"] = str(Path(colontwin.__file__).resolve().parents[1])
     full_env.update(env or {})
     return subprocess.run([PYTHON, str(HERE / script), *map(str, args)], cwd=cwd, env=full_env,
                           capture_output=True, text=True, timeout=timeout)
