@@ -3,7 +3,8 @@
 
 Thin adapter, no physics. Interface:
 
-* input ``r_profile[1..M]`` (cm, the wall's deformed inner radius at the stations, from ColonMechanics);
+* input ``r_profile[1..M]`` (cm, the wall's deformed inner radius at the stations, from ColonMechanics; start
+  value the rest radius; the value set in initialization mode is the lumen's at the start time);
 * outputs ``p_profile[1..M]`` (kPa), ``p_sensor[1..36]`` (kPa, at the HRM sensors), ``flow[1..M]`` (cm^3/s);
 * parameters: the lumen group of ``colontwin.parameters`` (viscosity in Pa s, rheology, flow_index, catheter_radius,
   end conditions, ...);
@@ -38,7 +39,7 @@ class ColonLumen(ComponentSlave):
         self.register_constant("length", self.length, unit="cm", description="tube length L")
         self.register_constant("inner_radius", self.inner_radius, unit="cm", description="rest inner radius")
         self.register_parameters({k: p for k, p in LUMEN.items() if k != "n_profile"}, group="lumen")
-        self.register_interface(lumen_interface(self.n_profile))
+        self.register_interface(lumen_interface(self.n_profile, self.inner_radius))
 
     def make_component(self, buffers):
         from colontwin.parameters import resolve

@@ -8,7 +8,8 @@ Thin adapter, no physics. Interface (1-based flattened blocks, nodes in the mesh
 * outputs ``displacement[1..3N]`` (cm, x y z per node), ``p_sensor[1..36]`` (kPa, Lame intraluminal pressure),
   ``r_inner[1..36]``, ``r_outer[1..36]`` (cm, deformed ring means), ``newton_iterations``, ``skipped`` (the solve
   was skipped: nothing active, rest state), and when built for a scene with a lumen ``r_profile[1..M]`` (cm,
-  deformed inner radius at the lumen stations ``z_profile[1..M]``, constants with ``n_profile``); when built for a
+  deformed inner radius at the lumen stations ``z_profile[1..M]``, constants with ``n_profile``; the radii's start
+  values, read before exitInitializationMode, are the rest radii); when built for a
   two-way lumen scene (config ``lumen_load``) also the input ``p_lumen_profile[1..M]`` (kPa, the lumen pressure at
   the stations: a follower load on the inner wall added to p0);
 * parameters: the mechanics group (Table tm, Table 2, p0 (tunable), zeta_stab, activation, element, solver: the
@@ -19,8 +20,9 @@ Thin adapter, no physics. Interface (1-based flattened blocks, nodes in the mesh
   ``preset``;
 * ``ranks`` (1: the solver runs in the host process; K > 1: on its own MPI worker group of K ranks,
   ``colontwin.fmi.remote``) and ``worker`` (a worker group even with one rank).
-A Newton failure (after the solver's own step cutting) makes ``doStep`` return fmi2Discard with the SNES reason in
-the log and in ``last_error``; restore a saved FMU state to retry.
+At exitInitializationMode the wall solves its start-up equilibrium for the ``u_s`` set in initialization mode (none
+set: u_s = 0, the rest state). A Newton failure (after the solver's own step cutting) makes ``doStep`` return
+fmi2Discard with the SNES reason in the log and in ``last_error``; restore a saved FMU state to retry.
 """
 
 from __future__ import annotations
@@ -43,7 +45,9 @@ class ColonMechanics(ComponentSlave):
         self.register_parameters(PATCH, group="patch")
         self.lumen_load = bool(self.config.get("lumen_load", False))
         self.register_ranks()
-        self.register_interface(mechanics_interface(self.baked.n_nodes, self.baked.n_profile, self.lumen_load))
+        r_i = float(self.baked.meta["inner_radius"])
+        rest = (r_i, r_i + float(self.baked.meta["wall_thickness"]))
+        self.register_interface(mechanics_interface(self.baked.n_nodes, self.baked.n_profile, self.lumen_load, rest))
 
     def component_factory(self):
         from colontwin.fmi.component import ComponentFactory

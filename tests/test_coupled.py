@@ -1,5 +1,5 @@
-"""Algorithm 1 end to end: the fmpy master over the two FMUs agrees with the in-process loop to round-off, records
-what it ran, and a failing mechanics step is rolled back, retried and reported with the solver's reason."""
+"""Algorithm 1 end to end: the fmpy master over the two FMUs agrees with the in-process loop to round-off (from the
+start-up equilibrium on), records what it ran, and a wall that cannot start is reported with the solver's reason."""
 
 import json
 
@@ -65,10 +65,12 @@ def test_master_matches_direct_loop_with_the_section(fmus, tmp_path):
         assert s["configuration"]["model"] == "axisymmetric" and s["configuration"]["section_cells"] == 4
 
 
-def test_failed_step_is_rolled_back_and_reported(fmus, tmp_path):
+def test_failed_start_is_reported_with_the_solvers_reason(fmus, tmp_path):
+    """p0 = -10^4 kPa: the wall's start-up equilibrium (at exitInitializationMode) cannot be solved; the run stops
+    before its first step with the solver's reason (a failed step's rollback and halving: test_coupling_loop.py)."""
     scene = scenes.load("healthy_3d", {**OVERRIDES, "mechanics": {"element": "P1P1", "p0": -1e4}})
-    with pytest.raises(CouplingError, match="halvings") as info:
+    with pytest.raises(CouplingError, match="start at t = 0 s failed: ColonMechanics") as info:
         run_scene(scene, tmp_path / "fail", fmus=fmus, progress=False)
     assert "DIVERGED" in str(info.value) or "INCOMPRESSIBILITY" in str(info.value) or "INVERTED" in str(info.value)
     summary = json.loads((tmp_path / "fail" / "summary.json").read_text())
-    assert summary["status"] == "failed" and summary["steps"]["rollbacks"] == 3
+    assert summary["status"] == "failed" and summary["rows"] == 0 and "start at t = 0 s" in summary["error"]

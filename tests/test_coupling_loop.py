@@ -3,6 +3,8 @@
 * A toy three-component SSP (the toy field FMU three times, chained A.T -> B.q -> C.q) through the fmpy backend in
   a foreign host equals the same chain of block components run in process, bit for bit: the loop is not tied to
   two components, and its Gauss-Seidel order is the package's.
+* Initialization: each component starts from the start values of the components before it (a quasi-static one in
+  equilibrium with them), a backward link keeps its start value, a resumed run exchanges nothing.
 * Rollback and halving: a component that cannot take steps longer than h_max is rolled back (every component's
   state restored) and retried with H/2; past ``max_halvings`` the run stops with the component's reason.
 """
@@ -128,19 +130,48 @@ def test_past_max_halvings_the_run_stops_with_the_reason():
     assert loop.t == 0.0 and loop.stats.steps["rollbacks"] == 2
 
 
+class Follower(Ramp):
+    """Quasi-static: its output ``x`` is its input ``x_in``, at every step and at the start (``initialize``)."""
+
+    def initialize(self):
+        self.blocks["x"][:] = self.blocks["x_in"]
+
+    def step(self, t, H):
+        self.initialize()
+
+
+def test_initialization_hands_the_start_values_forward_in_the_stepping_order():
+    a, b, c = Ramp(), Follower(), Follower()
+    a.blocks["x"][:] = 3.0  # a's start value (e.g. the warmed-up EP)
+    c.blocks["x"][:] = 7.0
+    links = [Link("a", "x", "b", "x_in"), Link("b", "x", "c", "x_in"), Link("c", "x", "a", "x_in")]
+    loop = CoupledLoop([ComponentStepper(n, comp) for n, comp in zip("abc", (a, b, c))], links)
+    loop.initialize()
+    assert b.blocks["x"][0] == 3.0 and c.blocks["x"][0] == 3.0  # b in equilibrium with a, c with b
+    assert a.blocks["x_in"][0] == 0.0  # a backward link is not exchanged: c starts after a
+    assert loop.initialized and loop.t == 0.0 and loop.stats.timings["initialization_s"] >= 0
+    loop.run(0.5, 0.5)  # initializes once only
+    assert a.blocks["x_in"][0] == 3.0 and b.blocks["x"][0] == 3.5
+    resumed = [Ramp(), Follower()]
+    resumed[0].blocks["x"][:] = 3.0
+    loop = CoupledLoop([ComponentStepper(n, comp) for n, comp in zip("ab", resumed)], links[:1])
+    loop.initialize(exchange=False)  # a resumed run: the states come from the checkpoint next
+    assert resumed[1].blocks["x"][0] == 0.0
+
+
 def test_links_must_name_known_components():
     with pytest.raises(ValueError, match="unknown component 'z'"):
         CoupledLoop([ComponentStepper("a", Ramp())], [Link("a", "x", "z", "x_in")])
     assert issubclass(StepFailed, RuntimeError)
 
 
-def test_map_colour_scale_leaves_out_the_start_up_row():
-    """hrm.png's colour scale is the map's range without its first row (the first step's start-up transient)."""
+def test_map_colour_scale_is_the_whole_map():
+    """hrm.png's colour scale is the map's whole range with 0 in it (every row: no start-up transient to leave out)."""
     import numpy as np
 
     from colontwin.coupling.recorder import colour_scale
 
-    p = np.array([[5.0, -3.0], [0.2, 0.1], [0.4, -0.05]])
+    p = np.array([[0.3, -0.01], [0.2, 0.1], [0.4, -0.05]])
     assert colour_scale(p) == {"vmin": -0.05, "vmax": 0.4}
-    assert colour_scale(p[:2]) == {"vmin": -3.0, "vmax": 5.0}  # too short to leave a row out
+    assert colour_scale(p[:1]) == {"vmin": -0.01, "vmax": 0.3}
     assert colour_scale(np.zeros((4, 2))) == {"vmin": 0.0, "vmax": 1e-3}

@@ -2,7 +2,8 @@
 run recorded, and the FMU alone equals its block component.
 
 * One-way coupling (quick mesh, P1/P1, 3 steps after a 16 s warm-up): hrm.csv (the catheter) equals a fresh
-  :class:`colontwin.lumen.LubricationLumen` fed the r_profile rows of profile.csv, to the CSV's 6 digits; the
+  :class:`colontwin.lumen.LubricationLumen` fed the r_profile rows of profile.csv (from the first row on: the run's
+  lumen starts in the wall's start-up equilibrium, which profile.csv does not hold), to the CSV's 6 digits; the
   Lame estimate is in hrm_lame.csv; a contracting ring raises the catheter pressure (the reading is positive).
 * The Lame map equals the committed reference of the same run (regression).
 * ColonLumen.fmu under fmpy in a foreign host, with a prescribed squeeze: p_sensor equals the component's.
@@ -44,10 +45,11 @@ def test_catheter_map_is_the_lubrication_pressure_of_the_recorded_wall(run):
     z_profile = np.array((out / "profile.csv").read_text().splitlines()[0].split(",")[1:], dtype=float)
     profile, catheter, lame = _csv(out / "profile.csv", 2), _csv(out / "hrm.csv"), _csv(out / "hrm_lame.csv")
     assert profile.shape[1] - 1 == z_profile.size == summary["lumen"]["n_profile"]
-    lumen = lumen_from_parameters(2.5, summary["lumen"], length=50.0)
+    # the run's lumen starts at rest in the wall's start-up equilibrium (not recorded): replay from the first row
+    lumen = lumen_from_parameters(profile[0, 1:], summary["lumen"], length=50.0)
     assert np.allclose(lumen.z, z_profile, atol=1e-4)
-    t_prev, z = 0.0, sensor_z(50.0)
-    for row, p_row in zip(profile, catheter):
+    t_prev, z = profile[0, 0], sensor_z(50.0)
+    for row, p_row in zip(profile[1:], catheter[1:]):
         lumen.step(row[1:], row[0] - t_prev)
         t_prev = row[0]
         # hrm.csv holds 6 digits: the recomputed catheter reading agrees to that

@@ -45,6 +45,7 @@ dimensionless. Assembled by `tools/assemble_docs.py` from `docs/model/<topic>.md
 | roller ends | u . n = 0 only | plus point constraints on x, y translation and z rotation | removes the rigid modes the rollers leave free, without stiffening (reactions are zero) | Mechanics |
 | Lame's formula | sigma_c "at the wall" | sigma_c ring-averaged at the inner wall | Lame's p_i is the inner-surface hoop stress relation | Manometry |
 | Algorithm 1, Delta t | one step for both problems | EP dt = 0.1 s, communication step H = 0.4 s | mechanics is quasi-static; H sets HRM sampling, not stability | Coupling |
+| Algorithm 1, start | coupling after 550 s of EP alone; the mechanics' start not given | a quasi-static solve at t = 0 for the warmed-up u_s and p0 (FMI initialization mode), the lumen at rest in that wall | a wall started undeformed jumps in the first step: a catheter transient 14x the signal in `make demo` | Coupling |
 
 """
 

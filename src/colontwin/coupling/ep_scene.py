@@ -171,6 +171,7 @@ def run_ep_scene(scene, out_dir: str | Path, preset: str = "quick", *, driver: s
     rec.add_time("setup_s", time.perf_counter() - t_setup)
     try:
         loop = CoupledLoop(components, [], max_halvings=scene.run.max_halvings, stats=rec)
+        loop.initialize(exchange=resume is None)
         if resume is not None:
             resume.restore(loop)
         ep, dt = loop.by_name["ColonEP"], float(scene.ep.dt)

@@ -88,16 +88,32 @@ class FmuStepper:
             raise RuntimeError(f"{instance_name}: {self.path.name} failed to instantiate: "
                                f"{_instantiate_reason(self.slave) or exc}") from None
         self._blocks: dict[str, tuple[Any, Any, int]] = {}
+        self._initializing = False
 
     def initialize(self, parameters: dict[str, Any], stop_time: float | None = None) -> None:
-        """setupExperiment, the parameter values (only those the FMU declares as parameters), initialisation."""
-        from fmpy.fmi1 import FMICallException
+        """setupExperiment, the parameter values (only those the FMU declares as parameters), initialisation with
+        the inputs' start values."""
+        self.enter_initialization(parameters, stop_time)
+        self.exit_initialization()
 
+    def enter_initialization(self, parameters: dict[str, Any], stop_time: float | None = None) -> None:
+        """setupExperiment, initialization mode, the parameter values (only those the FMU declares as parameters);
+        the host may then set inputs before :meth:`exit_initialization`."""
         self.slave.setupExperiment(startTime=0.0, stopTime=stop_time)
         self.slave.enterInitializationMode()
+        self._initializing = True
         for name, value in parameters.items():
             if name in self.vars and self.vars[name].causality == "parameter":
                 self.set(name, value)
+
+    def exit_initialization(self) -> None:
+        """exitInitializationMode (the FMU builds its solver and its start state for the inputs set); RuntimeError
+        with the FMU's ``last_error`` when it fails. Nothing once the FMU is out of initialization."""
+        from fmpy.fmi1 import FMICallException
+
+        if not self._initializing:
+            return
+        self._initializing = False
         try:
             self.slave.exitInitializationMode()
         except FMICallException as exc:
@@ -224,7 +240,7 @@ def block_links(connections: list[tuple[str, str, str, str]]) -> list[Link]:
 
 @dataclass
 class FmuSystem:
-    """The components of an SSP package, instantiated and initialised, with their block links."""
+    """The components of an SSP package, instantiated and in initialization mode, with their block links."""
 
     components: list[FmuStepper]
     links: list[Link]
@@ -243,8 +259,10 @@ class FmuSystem:
 
 def load_system(ssp: str | Path, *, labels: dict[str, str] | None = None, stop_time: float | None = None,
                 log: bool = False, overrides: dict[str, dict[str, Any]] | None = None) -> FmuSystem:
-    """Instantiate and initialise the FMUs of ``ssp`` in the package's order with its parameter values (then
-    ``overrides``, component -> {name: value}); ``labels`` name the components' timings."""
+    """Instantiate the FMUs of ``ssp`` in the package's order and set its parameter values (then ``overrides``,
+    component -> {name: value}) in initialization mode; ``labels`` name the components' timings. The FMUs stay in
+    initialization mode: the loop leaves it (:meth:`colontwin.coupling.loop.CoupledLoop.initialize`, with the
+    start values of the links)."""
     from colontwin.fmi.ssp import read_ssd
 
     import_solvers_first()
@@ -261,7 +279,7 @@ def load_system(ssp: str | Path, *, labels: dict[str, str] | None = None, stop_t
             stepper = FmuStepper(workdir / "ssp" / comp["source"], name, workdir / "fmus",
                                  label=(labels or {}).get(name), log=log)
             system.components.append(stepper)
-            stepper.initialize(values, stop_time)
+            stepper.enter_initialization(values, stop_time)
             system.parameters[name] = values
     except BaseException:
         system.close()

@@ -21,6 +21,12 @@ class ComponentStepper:
         self.label = label or name
         self.component = component
 
+    def exit_initialization(self) -> None:
+        try:
+            self.component.initialize()
+        except Exception as exc:  # noqa: BLE001 - as the FMU reports a failed exitInitializationMode
+            raise RuntimeError(f"{self.name}: initialization failed: {type(exc).__name__}: {exc}") from exc
+
     def do_step(self, t: float, H: float) -> None:
         try:
             self.component.step(t, H)

@@ -1,5 +1,12 @@
 """Algorithm 1, written once: the staggered (Gauss-Seidel) co-simulation loop over any number of components.
 
+**Start** (:meth:`CoupledLoop.initialize`, once, before the first step; FMI: the initialization mode): the
+components leave their initialization in their order; before a component does, each of its input blocks linked to
+a component before it receives that component's start value (so a quasi-static component enters the first step in
+equilibrium with the others' start state, not from its rest state); inputs from later components keep their start
+values. A resumed run initializes without this exchange (its states come from the checkpoint next). Timing:
+``initialization_s``.
+
 Per communication step H:
 
 1. every component's state is saved (for a rollback);
@@ -56,6 +63,7 @@ class Stepper(Protocol):
     name: str
     label: str
 
+    def exit_initialization(self) -> None: ...                 # the start state for the inputs set so far
     def do_step(self, t: float, H: float) -> None: ...          # raises StepFailed
     def get_block(self, name: str) -> np.ndarray: ...
     def set_block(self, name: str, values: np.ndarray) -> None: ...
@@ -123,6 +131,7 @@ class CoupledLoop:
         self.max_halvings = int(max_halvings)
         self.stats = stats if stats is not None else Stats()
         self.t = 0.0
+        self.initialized = False
         self.strong = strong
         self._accelerator = None
         if strong is not None:
@@ -137,6 +146,28 @@ class CoupledLoop:
             if lk.src not in members or lk.dst not in members or members.index(lk.src) <= members.index(lk.dst):
                 raise ValueError(f"strong group link {lk} must run backwards between two members of {members}")
             self._accelerator = strong.accelerator()
+
+    def initialize(self, exchange: bool = True) -> None:
+        """Leave the initialization of every component in the stepping order (see the module docstring), each after
+        its inputs from the components before it were set to their start values (``exchange=False``: not set, e.g.
+        a resumed run, whose states are restored next). Once; a run that was not initialized is at its first step.
+        :class:`CouplingError` with the component's reason when a component cannot start."""
+        if self.initialized:
+            return
+        t0 = time.perf_counter()
+        done: set[str] = set()
+        for comp in self.components:
+            if exchange:
+                for lk in self.inputs[comp.name]:
+                    if lk.src in done:
+                        comp.set_block(lk.dst_block, self.by_name[lk.src].get_block(lk.src_block))
+            try:
+                comp.exit_initialization()
+            except RuntimeError as exc:  # the component's start state: no rollback, nothing to halve
+                raise CouplingError(f"the start at t = {self.t:.4g} s failed: {exc}") from exc
+            done.add(comp.name)
+        self.initialized = True
+        self.stats.add_time("initialization_s", time.perf_counter() - t0)
 
     def _step_component(self, comp: Stepper, t: float, H: float, iterate: np.ndarray | None = None) -> None:
         """Inputs from the links (the strong link's destination takes ``iterate`` instead), then the step."""
@@ -203,6 +234,7 @@ class CoupledLoop:
 
     def step(self, H: float) -> float:
         """One communication step from ``self.t`` (halved on failure); returns the step taken (s)."""
+        self.initialize()
         for halving in range(self.max_halvings + 1):
             t0 = time.perf_counter()
             states = {c.name: c.save_state() for c in self.components}

@@ -112,9 +112,9 @@ class _Discard:
 
 
 def colour_scale(p: np.ndarray) -> dict[str, float]:
-    """vmin/vmax (kPa) of a run's map without its first row, the start-up transient of the first communication
-    step (docs/model/coupling.md), which would otherwise set the scale of the whole map (it is drawn saturated)."""
-    body = np.asarray(p)[1:] if len(p) > 2 else np.asarray(p)
+    """vmin/vmax (kPa) of a run's map: its whole range, 0 included (every row: the run starts in equilibrium,
+    with no start-up transient to leave out, docs/model/coupling.md, 'Start-up')."""
+    body = np.asarray(p)
     lo = float(min(0.0, np.nanmin(body)))
     return {"vmin": lo, "vmax": float(max(np.nanmax(body), lo + 1e-3))}
 

@@ -211,8 +211,13 @@ def run_scene(scene: Scene, out_dir: str | Path, preset: str = "quick", *, drive
                                    inner_radius=radius, wall_thickness=wall,
                                    mu=softest_wall_modulus(scene.mechanics_params()))
         loop = CoupledLoop(components, links, max_halvings=scene.run.max_halvings, stats=rec, strong=strong)
+        # the start: the wall in equilibrium with the warmed-up EP, the lumen at rest in that wall (a resumed run
+        # takes its states from the checkpoint instead)
+        loop.initialize(exchange=resume is None)
         if resume is not None:
             resume.restore(loop)
+        else:
+            rec.count("startup_newton_iterations", int(loop.by_name["ColonMechanics"].get_scalar("newton_iterations")))
         on_step = checkpoints.wrap(_twin_recording(loop, rec, scene, writer), loop, rec)
         loop.run(t_end, scene.run.H, on_step,
                  progress=f"{scene.name} ({meta['driver']})" if progress and root else None)

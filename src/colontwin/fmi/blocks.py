@@ -2,7 +2,9 @@
 
 A :class:`BlockComponent` declares its interface as :class:`Block` and :class:`Scalar` items (``interface``), holds
 one buffer per block (``blocks[name]``: inputs read from it, outputs written to it in place) and implements
-``step(t, H)``, ``get_state``/``set_state`` (copies of the solver's own fields) and ``close``. The buffers may be
+``step(t, H)``, ``get_state``/``set_state`` (copies of the solver's own fields) and ``close``; ``initialize()``
+(optional) puts it into the start state consistent with the inputs its host set before the first step (the FMI
+initialization mode). The buffers may be
 handed in (``buffers=``): an FMU adapter passes the buffers of its FMI field blocks, so nothing is copied between
 FMI and the solver. A :class:`ComponentFactory` names a component by picklable data (module, function, keyword
 arguments), so that another process (an MPI worker group, :mod:`colontwin.fmi.remote`) can build the same one.
@@ -24,13 +26,15 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Block:
-    """``name[1..size]`` of float64: ``causality`` 'input' or 'output', ``unit``, ``description``."""
+    """``name[1..size]`` of float64: ``causality`` 'input' or 'output', ``unit``, ``description``; ``start``: the
+    value of every element until one is set (the FMI start value; an input's value when the host sets none)."""
 
     name: str
     size: int
     causality: str = "output"
     unit: str | None = None
     description: str | None = None
+    start: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -57,7 +61,7 @@ class BlockComponent(ABC):
                 continue
             buf = buffers.get(item.name)
             if buf is None:
-                buf = np.zeros(item.size)
+                buf = np.full(item.size, float(item.start))
             elif buf.shape != (item.size,) or buf.dtype != np.float64:
                 raise ValueError(f"buffer of block {item.name!r} must be float64 of shape ({item.size},)")
             self.blocks[item.name] = buf
@@ -65,6 +69,12 @@ class BlockComponent(ABC):
     @abstractmethod
     def step(self, t: float, H: float) -> None:
         """Advance from ``t`` by ``H`` (s), reading the input blocks and writing the outputs; raise on failure."""
+
+    def initialize(self) -> None:
+        """Enter the start time consistent with the current input blocks, without advancing time, and rewrite the
+        outputs: called once, after the host set the inputs it has at the start (the outputs of the components
+        before this one) and before the first step (FMI: at exitInitializationMode). Default: nothing (the state
+        built is the start state)."""
 
     def get_state(self) -> dict:
         """Copies of the solver's own fields (the blocks are saved by whoever drives the component)."""

@@ -1,7 +1,8 @@
 """ComponentSlave: the generic FMU over one block component (:mod:`colontwin.fmi.blocks`).
 
 :class:`ComponentSlave` registers the component's interface as FMI variables at instantiation and builds the
-component at exitInitializationMode (``make_component``, or the adapter's ``component_factory()``). An adapter that
+component at exitInitializationMode (``make_component``, or the adapter's ``component_factory()``) and
+initializes it there (``BlockComponent.initialize``) with the inputs the host set in initialization mode. An adapter that
 calls :meth:`ComponentSlave.register_ranks` gets the parameters ``ranks`` and ``worker``: with ``ranks = 1`` (the
 default) the component runs in process, with ``ranks = K > 1`` (or ``worker = true``) on an MPI worker group of its
 own (:class:`colontwin.fmi.remote.RemoteComponent`, a proxy with the same blocks), so the FMI host stays serial.
@@ -72,8 +73,8 @@ class ComponentSlave(FieldSlave):
             if isinstance(item, Scalar):
                 self.register_scalar(item.name, item.start, kind=item.kind, description=item.description)
             else:
-                self.register_field(item.name, item.size, causality=item.causality, unit=item.unit,
-                                    description=item.description)
+                self.register_field(item.name, item.size, causality=item.causality, start=item.start,
+                                    unit=item.unit, description=item.description)
 
     def register_ranks(self) -> None:
         """Declare the parameters ``ranks`` and ``worker`` (:data:`RANKS`); needs :meth:`component_factory`."""
@@ -103,6 +104,7 @@ class ComponentSlave(FieldSlave):
             self.component = RemoteComponent(self.component_factory(), ranks, buffers=buffers)
         else:
             self.component = self.make_component(buffers)
+        self.component.initialize()  # the start state for the inputs the host set in initialization mode
         self.scalars.update(self.component.scalars)
 
     def step(self, current_time: float, step_size: float) -> None:

@@ -1,8 +1,8 @@
 """A block component run by an MPI worker group of its own: the FMU (and its host) stays a serial process.
 
 :class:`RemoteComponent` is a :class:`~colontwin.fmi.component.BlockComponent` proxy: the same blocks, scalars,
-``step``/``get_state``/``set_state``/``update_params``/``close``, but the component itself is built, from its
-picklable :class:`~colontwin.fmi.blocks.ComponentFactory`, by every rank of a worker group started with
+``initialize``/``step``/``get_state``/``set_state``/``update_params``/``close``, but the component itself is built,
+from its picklable :class:`~colontwin.fmi.blocks.ComponentFactory`, by every rank of a worker group started with
 ``mpiexec -n K python -m colontwin.fmi.worker ADDRESS`` (:class:`WorkerGroup`). Rank 0 of the group talks to the
 proxy over a local channel (``multiprocessing.connection``, a Unix socket in a private folder, authenticated with
 a random key passed in the environment) and broadcasts each command to the group; every rank holds the full global
@@ -290,6 +290,9 @@ class RemoteComponent(BlockComponent):
 
     def step(self, t: float, H: float) -> None:
         self._receive(self.group.call("step", (float(t), float(H), {n: self.blocks[n] for n in self._inputs})))
+
+    def initialize(self) -> None:
+        self._receive(self.group.call("initialize", {n: self.blocks[n] for n in self._inputs}))
 
     def get_state(self) -> dict:
         per_rank = self.group.call("get_state")

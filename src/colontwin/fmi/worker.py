@@ -6,9 +6,9 @@ channel closes: rank 0 sends each command to the other ranks (which poll for it 
 blocked in an MPI receive would spin a core), all ranks run it on their component, failures are summed without
 blocking (then the errors are gathered) and rank 0 answers.
 
-Commands: ``build`` (a :class:`~colontwin.fmi.blocks.ComponentFactory`, built on ``COMM_WORLD``), ``step``
-(t, H, input blocks), ``get_state`` (gathered: one per rank), ``set_state`` (scattered), ``update_params``,
-``close``. Outputs are rank 0's blocks (every rank holds the full global blocks).
+Commands: ``build`` (a :class:`~colontwin.fmi.blocks.ComponentFactory`, built on ``COMM_WORLD``), ``initialize``
+(input blocks), ``step`` (t, H, input blocks), ``get_state`` (gathered: one per rank), ``set_state`` (scattered),
+``update_params``, ``close``. Outputs are rank 0's blocks (every rank holds the full global blocks).
 """
 
 from __future__ import annotations
@@ -88,11 +88,14 @@ class Worker:
             if command == "build":
                 self.component = payload.build(comm=self.comm)
                 return {"interface": self.component.interface, **_outputs(self.component)}, None
-            if command == "step":
-                t, H, inputs = payload
+            if command in ("initialize", "step"):
+                inputs = payload if command == "initialize" else payload[2]
                 for name, values in inputs.items():
                     self.component.blocks[name][:] = values
-                self.component.step(t, H)
+                if command == "step":
+                    self.component.step(*payload[:2])
+                else:
+                    self.component.initialize()
                 return _outputs(self.component), None
             if command == "get_state":
                 return self.component.get_state(), None

@@ -82,27 +82,32 @@ def ep_interface(n_nodes: int) -> list[Block | Scalar]:
             Block("u_i_sensor", N_SENSORS, "output", None, "u_i ring mean at the sensors")]
 
 
-def mechanics_interface(n_nodes: int, n_profile: int = 0, lumen_load: bool = False) -> list[Block | Scalar]:
+def mechanics_interface(n_nodes: int, n_profile: int = 0, lumen_load: bool = False,
+                        rest: tuple[float, float] = (0.0, 0.0)) -> list[Block | Scalar]:
     """ColonMechanics' blocks and scalars for a mesh of ``n_nodes`` nodes (and ``r_profile`` at ``n_profile``
-    lumen stations when there is a lumen; with ``lumen_load`` (two-way) also the input ``p_lumen_profile``)."""
+    lumen stations when there is a lumen; with ``lumen_load`` (two-way) also the input ``p_lumen_profile``).
+    ``rest``: the rest inner and outer radius (cm), the start values of ``r_inner`` and ``r_profile``, ``r_outer``
+    (what they read before the solver exists: a host may pass them on in the FMI initialization mode)."""
     if lumen_load and not n_profile:
         raise ValueError("parameter 'lumen_load' needs lumen stations (n_profile > 0)")
-    profile = [Block("r_profile", n_profile, "output", "cm", "deformed inner radius at the lumen stations")]
+    r_i, r_o = (float(r) for r in rest)
+    profile = [Block("r_profile", n_profile, "output", "cm", "deformed inner radius at the lumen stations", r_i)]
     if lumen_load:
         profile.append(Block("p_lumen_profile", n_profile, "input", "kPa",
                              "lumen pressure at the stations: a follower load on the inner wall, added to p0"))
     return [Block("u_s", n_nodes, "input", None, "SMC potential at the nodes"), *(profile if n_profile else []),
             Block("displacement", 3 * n_nodes, "output", "cm", "nodal displacement (x, y, z per node)"),
             Block("p_sensor", N_SENSORS, "output", "kPa", "intraluminal pressure (Lame)"),
-            Block("r_inner", N_SENSORS, "output", "cm", "deformed inner radius"),
-            Block("r_outer", N_SENSORS, "output", "cm", "deformed outer radius"),
+            Block("r_inner", N_SENSORS, "output", "cm", "deformed inner radius", r_i),
+            Block("r_outer", N_SENSORS, "output", "cm", "deformed outer radius", r_o),
             Scalar("newton_iterations", 0, "int", "Newton iterations of the last step"),
             Scalar("skipped", False, "bool", "last solve skipped (rest state)")]
 
 
-def lumen_interface(n_profile: int) -> list[Block | Scalar]:
-    """ColonLumen's blocks for ``n_profile`` stations."""
-    return [Block("r_profile", n_profile, "input", "cm", "deformed inner radius at the stations"),
+def lumen_interface(n_profile: int, r0: float) -> list[Block | Scalar]:
+    """ColonLumen's blocks for ``n_profile`` stations of a lumen of rest radius ``r0`` (cm: the start value of
+    ``r_profile``)."""
+    return [Block("r_profile", n_profile, "input", "cm", "deformed inner radius at the stations", float(r0)),
             Block("p_profile", n_profile, "output", "kPa", "luminal pressure at the stations"),
             Block("p_sensor", N_SENSORS, "output", "kPa", "luminal pressure at the HRM sensors (catheter)"),
             Block("flow", n_profile, "output", "cm^3/s", "axial flow of the content at the stations")]
@@ -163,8 +168,20 @@ class EPComponent(BlockComponent):
 
 class MechanicsDelegate:
     """What a mechanics block component hands to its solver ``self.mech`` (a
-    :class:`colontwin.mechanics.MechanicsSolver` or the section's): parameter updates, state (``set_state``
-    republishes the blocks through ``self._publish``) and closing."""
+    :class:`colontwin.mechanics.MechanicsSolver` or the section's): the step and the start (both
+    ``self.equilibrium()``), parameter updates, state (``set_state`` republishes the blocks through
+    ``self._publish``) and closing.
+
+    The wall is quasi-static (no inertia, no viscosity): its state at t is the equilibrium for the inputs at t, so a
+    step from t by H is the solve for the inputs of t + H, and the start (``initialize``) is the solve for the inputs
+    at the start time (the warmed-up EP's u_s, p0): the wall enters the first step in equilibrium with the EP's
+    start state, not undeformed (docs/model/coupling.md, 'Start-up')."""
+
+    def step(self, t: float, H: float) -> None:
+        self.equilibrium()
+
+    def initialize(self) -> None:
+        self.equilibrium()
 
     def update_params(self, values: Mapping[str, Any]) -> None:
         self.mech.update_params(dict(values))
@@ -206,7 +223,8 @@ class MechanicsComponent(MechanicsDelegate, BlockComponent):
         self.mech = MechanicsSolver.from_geometry(geometry, fibres, dict(params), lumen_load=bool(lumen_load))
         n = self.mech.V_us.dofmap.index_map.size_global
         self.z_profile, self.lumen_load = z_profile, bool(lumen_load)
-        super().__init__(mechanics_interface(n, z_profile.size, self.lumen_load), buffers)
+        super().__init__(mechanics_interface(n, z_profile.size, self.lumen_load,
+                                             (geometry.inner_radius, geometry.outer_radius)), buffers)
         self.nodes = NodeOrder(self.mech.V_us, n)
         self.perm = self.nodes.perm
         self.manometry = Manometry(self.mech, np.asarray(sensor_z, dtype=float), geometry.inner_radius,
@@ -219,7 +237,8 @@ class MechanicsComponent(MechanicsDelegate, BlockComponent):
         self._r_rest = self.profile.radii()[0].copy() if self.profile is not None else None
         self._publish()
 
-    def step(self, t: float, H: float) -> None:
+    def equilibrium(self) -> None:
+        """The wall for the current inputs (u_s, with two-way coupling p_lumen_profile), published."""
         if self.lumen_load:
             self.mech.model.set_lumen_pressure(self.z_profile, self.blocks["p_lumen_profile"])
         report = self.mech.solve(self.nodes.local(self.blocks["u_s"]))
@@ -241,17 +260,26 @@ class LumenComponent(BlockComponent):
     """The luminal content (:class:`colontwin.lumen.LubricationLumen`) in the deformed lumen of a tube of ``length``
     (cm) and rest inner radius ``r0`` (cm), read at the HRM sensors ``sensor_z`` (cm): the catheter's reading.
     ``params``: the lumen parameter group. Each ``step(t, H)`` solves the lubrication equation for the wall radii
-    ``r_profile`` at t + H (one tridiagonal solve, Newtonian)."""
+    ``r_profile`` at t + H (one tridiagonal solve, Newtonian). ``initialize()``: the content at rest in the lumen
+    of the input ``r_profile`` (the wall's start state), so that the first step's dA/dt is the wall's motion from
+    there (its start value, the rest radius r0, when the host sets none)."""
 
     def __init__(self, length: float, r0: float, params: Mapping[str, Any], *, sensor_z: np.ndarray,
                  buffers: Mapping[str, np.ndarray] | None = None):
         from colontwin.lumen import lumen_from_parameters
 
-        self.lumen = lumen_from_parameters(float(r0), dict(params), length=float(length))
+        self.length, self.params = float(length), dict(params)
+        self.lumen = lumen_from_parameters(float(r0), self.params, length=self.length)
         self.z_profile = self.lumen.z
-        super().__init__(lumen_interface(self.z_profile.size), buffers)
+        super().__init__(lumen_interface(self.z_profile.size, r0), buffers)
         self.sensor_z = np.asarray(sensor_z, dtype=float)
-        self.blocks["r_profile"][:] = self.lumen.r
+        self._publish(None)
+
+    def initialize(self) -> None:
+        from colontwin.lumen import lumen_from_parameters
+
+        self.lumen = lumen_from_parameters(self.blocks["r_profile"], self.params, length=self.length,
+                                           t0=self.lumen.t)
         self._publish(None)
 
     def step(self, t: float, H: float) -> None:

@@ -49,7 +49,8 @@ class AxisymmetricMechanicsComponent(MechanicsDelegate, BlockComponent):
         V3 = fem.functionspace(geometry.mesh, ("Lagrange", 1))
         n = V3.dofmap.index_map.size_local
         self.z_profile, self.lumen_load = z_profile, bool(lumen_load)
-        super().__init__(mechanics_interface(n, z_profile.size, self.lumen_load), buffers)
+        super().__init__(mechanics_interface(n, z_profile.size, self.lumen_load,
+                                             (geometry.inner_radius, geometry.outer_radius)), buffers)
         self.perm = node_permutation(V3, n)
         self._u_s = SectionSampler(V3, self.mech.nodes(), "ring")
         self._us3 = np.zeros(V3.dofmap.index_map.size_local + V3.dofmap.index_map.num_ghosts)
@@ -61,7 +62,8 @@ class AxisymmetricMechanicsComponent(MechanicsDelegate, BlockComponent):
         self.profile = AxisymmetricSensors(self.mech, z_profile) if z_profile.size else None
         self._publish()
 
-    def step(self, t: float, H: float) -> None:
+    def equilibrium(self) -> None:
+        """The section for the current inputs (u_s: its ring means; p_lumen_profile), published."""
         if self.lumen_load:
             self.mech.model.set_lumen_pressure(self.z_profile, self.blocks["p_lumen_profile"])
         self._us3[: self.perm.size] = self.blocks["u_s"][self.perm]
