@@ -145,16 +145,17 @@ def test_point_on_a_shared_facet_reads_the_mean_of_its_cells():
     assert np.allclose(PointSampler(Q, pts)(f), [2.0, 2.0, 1.0, 3.0], atol=1e-12)
 
 
-def test_a_failing_step_fails_on_every_rank_without_a_hang(tmp_path):
-    """Newton diverges (p0 = -20 kPa sucks the lumen shut): both ranks roll back, halve H, fail together and exit 1
-    (every decision of the loop and the step cutting is collective); the summary says so."""
+def test_a_failing_start_fails_on_every_rank_without_a_hang(tmp_path):
+    """Newton diverges (p0 = -20 kPa sucks the lumen shut) in the wall's start-up solve (docs/model.md, Coupling,
+    'Start-up'): both ranks fail together before the first step and exit 1 (every decision of the loop and the step
+    cutting is collective); the summary says so."""
     proc = _run(2, tmp_path, "--t-end", "0.8", "--set", "mechanics.p0=-20", "--set", "run.max_halvings=1",
                 timeout=300)
     assert proc.returncode == 1, proc.stderr[-3000:]
     assert all((tmp_path / f"rc.{r}").read_text() == "1" for r in (0, 1))
-    assert "run failed: step at t = 0 s failed after 1 halvings" in proc.stderr
+    assert "run failed: the start at t = 0 s failed: ColonMechanics" in proc.stderr
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["status"] == "failed" and summary["steps"]["rollbacks"] == 2 and summary["rows"] == 0
+    assert summary["status"] == "failed" and summary["steps"].get("rollbacks", 0) == 0 and summary["rows"] == 0
 
 
 def test_a_study_scene_is_refused_on_two_ranks(tmp_path):
