@@ -6,14 +6,24 @@
   rows and times as on 1 rank, p_sensor (Lame and catheter) and the radii equal within 1e-6, the files once, and
   every rank exits 0 (no hang: the subprocess has a timeout).
 * What runs on one process only is refused on 2 ranks with one clear line (the FMI master).
+* Checkpoints on ranks (a checkpoint every step, so the runs above write them too): a 2-rank run SIGKILLed (every
+  rank, the launcher's process group) after its first checkpoint, then ``--resume`` on 2 ranks, writes the same
+  hrm.csv, hrm_lame.csv and radii.csv as the uninterrupted 2-rank run; the 2-rank checkpoint resumed on 1 rank too
+  (the checkpoint holds the partition-independent state, colontwin.twin.global_state). Tolerance: the same times,
+  values within 1e-4 of the peak, the solver tolerance of tests/test_resume.py (a resumed mechanics factorises its LU
+  afresh, its re-solve stops at another iterate within resolve_atol); measured: 1e-6, the CSVs' last digit. A
+  checkpoint rank 0 cannot write fails the run on both ranks (exit 1), no hang.
 
 Each run is a subprocess under the wheel's MPICH ``mpiexec``.
 """
 
 import json
 import os
+import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +33,7 @@ BIN = Path(sys.executable).parent
 MPIEXEC = BIN / "mpiexec"
 SRC = Path(__file__).resolve().parents[1] / "src"
 ARGS = ["run", "healthy_3d", "--quick", "--driver", "direct", "--t-end", "1.6", "--H", "0.8", "--warmup", "16",
-        "--set", "mechanics.element=P1P1", "-q"]
+        "--set", "mechanics.element=P1P1", "--set", "run.checkpoint_every=1", "-q"]
 
 pytestmark = pytest.mark.skipif(not MPIEXEC.exists(), reason="no mpiexec beside the interpreter")
 
@@ -165,3 +175,65 @@ def test_a_study_scene_is_refused_on_two_ranks(tmp_path):
     lines = [ln for ln in proc.stderr.splitlines() if "study scenes run on one process" in ln]
     assert lines, proc.stderr[-2000:]  # the ranks say it (their lines may interleave), none ran the study
     assert not (tmp_path / "st" / "summary.json").exists()
+
+
+def _resume(ranks: int, out: Path, timeout: float = 300) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, "-c", _CLI, str(out), "run", "--resume", str(out), "-q"]
+    if ranks > 1:
+        cmd = [str(MPIEXEC), "-n", str(ranks), *cmd]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=_env())
+
+
+def _assert_resumed_like(out: Path, ref: Path, ranks: int, step: int = 1) -> None:
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "completed" and summary["rows"] == 2 and summary["mpi_ranks"] == ranks
+    assert summary["resumed_from"]["step"] == step
+    for name in ("hrm.csv", "hrm_lame.csv", "radii.csv"):
+        a, b = _csv(ref / name), _csv(out / name)
+        assert a.shape == b.shape and np.array_equal(a[:, 0], b[:, 0]), name  # every row once, the same times
+        assert np.abs(a[:, 1:] - b[:, 1:]).max() <= 1e-4 * np.abs(a[:, 1:]).max(), name
+
+
+def test_two_ranks_killed_then_resumed_on_two_ranks(runs, tmp_path):
+    _, (ref, p2) = runs
+    assert p2.returncode == 0, p2.stderr[-3000:]
+    assert sorted(p.name for p in (ref / "checkpoints").glob("*.ckpt")) == ["step_000001.ckpt", "step_000002.ckpt"]
+    out = tmp_path / "killed"
+    out.mkdir()
+    proc = subprocess.Popen([str(MPIEXEC), "-n", "2", sys.executable, "-c", _CLI, str(out), *ARGS, "--out", str(out)],
+                            env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+    first, deadline = out / "checkpoints" / "step_000001.ckpt", time.monotonic() + 300
+    while proc.poll() is None and not first.exists() and time.monotonic() < deadline:
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGKILL)  # the launcher and both ranks: a batch job's time limit
+    _, err = proc.communicate()
+    assert proc.returncode == -signal.SIGKILL, err.decode()[-2000:]
+    assert len(_csv(out / "hrm.csv")) == 1, "killed after its first checkpoint, before the end"
+    assert json.loads((out / "summary.json").read_text())["status"] == "running"
+    r = _resume(2, out)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert all((out / f"rc.{k}").read_text() == "0" for k in (0, 1))
+    _assert_resumed_like(out, ref, ranks=2)
+
+
+def test_a_two_rank_checkpoint_resumes_on_one_rank(runs, tmp_path):
+    _, (ref, p2) = runs
+    assert p2.returncode == 0, p2.stderr[-3000:]
+    out = tmp_path / "one"
+    shutil.copytree(ref, out)
+    (out / "checkpoints" / "step_000002.ckpt").unlink()  # from step 1: step 2 is run again, on one rank
+    r = _resume(1, out)
+    assert r.returncode == 0, r.stderr[-3000:]
+    _assert_resumed_like(out, ref, ranks=1)
+
+
+def test_a_failed_checkpoint_write_fails_every_rank_without_a_hang(tmp_path):
+    """Rank 0 cannot write the checkpoint (``checkpoints`` is a file, not a folder): every rank gets its error and
+    exits 1 (colontwin.mpi.root_first), none waits for a rank that failed; the summary says why."""
+    tmp_path.mkdir(exist_ok=True)
+    (tmp_path / "checkpoints").write_text("not a folder")
+    proc = _run(2, tmp_path, "--t-end", "0.8", timeout=300)
+    assert proc.returncode == 1, proc.stderr[-3000:]
+    assert all((tmp_path / f"rc.{r}").read_text() == "1" for r in (0, 1))
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["status"] == "failed" and "checkpoints" in summary["error"], summary["error"]

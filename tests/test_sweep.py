@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 
 import colontwin
-from colontwin import cli
+from colontwin import cli, scenes
 from colontwin.sweep import ClusterOptions, grid
 from colontwin.sweep.cluster import jobqueue_cluster
 
@@ -206,3 +206,14 @@ def test_sweep_checks_every_run_before_submitting(capsys, tmp_path):
         err = capsys.readouterr().err
         assert message in err and err.startswith("colontwin: error: ") and err.count("\n") == 1, (args, err)
     assert not any((tmp_path / f"c{k}").exists() for k in range(len(cases)))
+
+
+def test_ranks_take_runs_that_write_checkpoints():
+    """Checkpoints and their resume run on K ranks (tests/test_mpi.py): a run that writes checkpoints is no longer
+    refused for ``--ranks 2`` (it needed ``--set run.checkpoint_every=0`` before); the FMI master still is."""
+    from colontwin.coupling.scene import serial_reason
+
+    scene = scenes.load("healthy_3d")
+    assert scene.run.checkpoint_every > 0 and serial_reason(scene, "direct", 2) is None
+    grid.check_ranks(grid.plan(["healthy_3d"], [], []), "direct", 2)  # no SweepError
+    assert "FMI master" in serial_reason(scene, "fmpy", 2)

@@ -5,8 +5,10 @@ temporary file in that folder, synced, then renamed over the final name (``os.re
 at any moment leaves only complete checkpoints; the last :data:`KEEP` are kept. One checkpoint holds
 
 * every component's serialized state: an FMU's ``fmi2SerializeFMUstate`` bytes (fmpy master, the FMU declares
-  ``canSerializeFMUstate``), or a block component's ``save_state`` in the same byte form
-  (:func:`colontwin.fmi.state.dumps`, in process);
+  ``canSerializeFMUstate``), or in process a block component's blocks, scalars and partition-independent solver
+  state (:func:`colontwin.twin.global_state.global_state`) in the same byte form (:func:`colontwin.fmi.state.dumps`);
+  on K MPI ranks every rank gathers, rank 0 writes (:meth:`Checkpointer.write`), and the checkpoint resumes on any
+  number of ranks;
 * the loop time and the step count;
 * the recorder's state: the rows so far (times and readings, for the summary and the maps), each CSV's length in
   bytes, counters, timings and wall time;
@@ -192,9 +194,11 @@ class Checkpointer:
     (``every`` 0: never); ``run``: what ``resume_run`` needs to rebuild the run (:func:`run_info`);
     ``step``: the steps already taken (a resumed run's checkpoint step)."""
 
-    def __init__(self, out_dir: str | Path, every: int, run: dict[str, Any], step: int = 0, keep: int = KEEP):
+    def __init__(self, out_dir: str | Path, every: int, run: dict[str, Any], step: int = 0, keep: int = KEEP,
+                 comm=None):
         self.folder = Path(out_dir) / FOLDER
         self.every, self.run, self.step, self.keep = int(every), run, int(step), int(keep)
+        self.comm = comm
 
     def wrap(self, on_step: Callable[[float, float], None], loop, rec) -> Callable[[float, float], None]:
         """``on_step`` followed by the checkpoint when one is due."""
@@ -209,15 +213,26 @@ class Checkpointer:
         return after
 
     def write(self, loop, rec) -> Path:
-        blobs = {f"component:{c.name}": c.dump_state() for c in loop.components}
-        blobs["recorder"] = byte_state.dumps(rec.checkpoint_state())
+        """Write the checkpoint of this step. On K MPI ranks (``comm``) it is collective: every rank gathers the
+        components' partition-independent states, rank 0 alone writes the file (atomically) and prunes, and every
+        rank returns its path or raises its error (no rank waits for one that failed)."""
+        from colontwin.mpi import root_first
+
+        blobs = {f"component:{c.name}": c.dump_state() for c in loop.components}  # collective gathers
         meta = {"step": self.step, "t": loop.t, "components": [c.name for c in loop.components], "run": self.run,
+                "ranks": 1 if self.comm is None else int(self.comm.size), "state": "global",
                 "written": time.strftime("%Y-%m-%dT%H:%M:%S")}
-        path = write_file(self.folder / f"step_{self.step:06d}.ckpt", meta, blobs)
-        for old in checkpoint_paths(self.folder.parent)[:-self.keep]:
-            old.unlink(missing_ok=True)
-        for stale in self.folder.glob(".step_*.ckpt.tmp*"):  # left by a run killed while writing one
-            stale.unlink(missing_ok=True)
+
+        def on_root() -> Path:
+            blobs["recorder"] = byte_state.dumps(rec.checkpoint_state())
+            path = write_file(self.folder / f"step_{self.step:06d}.ckpt", meta, blobs)
+            for old in checkpoint_paths(self.folder.parent)[:-self.keep]:
+                old.unlink(missing_ok=True)
+            for stale in self.folder.glob(".step_*.ckpt.tmp*"):  # left by a run killed while writing one
+                stale.unlink(missing_ok=True)
+            return path
+
+        path = on_root() if self.comm is None else root_first(self.comm, on_root)
         log.debug("checkpoint %s (t = %g s)", path, loop.t)
         return path
 
@@ -243,7 +258,9 @@ def scene_of(checkpoint: Checkpoint, out_dir: str | Path):
     run = checkpoint.run
     path = Path(out_dir) / FOLDER / "scene" / f"{run['scene']}.toml"
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(run["scene_text"])
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")  # atomic: the MPI ranks of a resume all write it
+    tmp.write_text(run["scene_text"])
+    os.replace(tmp, path)
     scene = scenes.load(path, [scenes.Override(*o) for o in run["overrides"]])
     now = {name: dict(ps.values) for name, ps in scene.sections.items()}
     stored = json.loads(json.dumps(run["resolved"]))

@@ -57,11 +57,30 @@ class ComponentStepper:
         pass
 
     def dump_state(self) -> bytes:
-        """:meth:`save_state` as bytes (the FMUs' serialized form, :func:`colontwin.fmi.state.dumps`: no pickle)."""
-        return dumps(self.save_state())
+        """The checkpoint's state as bytes (the FMUs' serialized form, :func:`colontwin.fmi.state.dumps`: no
+        pickle): the blocks, scalars and the partition-independent solver state
+        (:func:`colontwin.twin.global_state.global_state`: restored on any number of MPI ranks; collective)."""
+        from colontwin.twin.global_state import global_state
+
+        return dumps({"blocks": copy_tree(self.component.blocks), "scalars": dict(self.component.scalars),
+                      "global": global_state(self.component)})
 
     def load_state(self, data: bytes) -> None:
-        self.restore_state(loads(data))
+        """Restore :meth:`dump_state` bytes on this partition (collective); a state of the older local form
+        (``solver``: one process's arrays) only on one process."""
+        from colontwin.twin.global_state import comp_size, set_global_state
+
+        state = loads(data)
+        if "global" not in state:
+            if comp_size(self.component) > 1:
+                raise ValueError("the checkpoint holds one process's local state (written before checkpoints "
+                                 "were partition-independent): resume it on one process")
+            self.restore_state(state)
+            return
+        for name, values in state["blocks"].items():
+            self.component.blocks[name][:] = values
+        self.component.scalars.update(state["scalars"])
+        set_global_state(self.component, state["global"])
 
     def close(self) -> None:
         self.component.close()

@@ -132,7 +132,7 @@ def run_scene(scene: Scene, out_dir: str | Path, preset: str = "quick", *, drive
     if scene.study is not None:  # a study of the paper's appendices: in process, no FMU
         from colontwin.coupling.study import run_study
 
-        _ranks(scene, driver, 0.0, resume)  # one process only
+        _ranks(scene, driver)  # one process only
 
         return run_study(scene, out_dir, preset, driver=driver, t_end=t_end, progress=progress, log=log,
                          fields=fields, fmu_dir=fmu_dir, fmus=fmus, resume=resume)
@@ -141,7 +141,7 @@ def run_scene(scene: Scene, out_dir: str | Path, preset: str = "quick", *, drive
     preset = run_preset(scene, preset)  # the section mechanics: the 3-D mesh is the EP's
     ep_mesh = ep_preset(scene, preset) or preset  # refuses another EP mesh where it is not built
     t_end = scene.run.t_end if t_end is None else float(t_end)
-    comm = _ranks(scene, driver, t_end, resume)
+    comm = _ranks(scene, driver)
     root = comm.rank == 0
     if ep_only(scene):
         from colontwin.coupling.ep_scene import run_ep_scene
@@ -162,8 +162,8 @@ def run_scene(scene: Scene, out_dir: str | Path, preset: str = "quick", *, drive
     meta["expected_error"] = expected_error(meta["configuration"], scene.name)
     if resume is not None:
         meta["resumed_from"] = {"checkpoint": resume.path.name, "step": resume.step, "t_s": resume.t}
-    checkpoints = Checkpointer(out_dir, scene.run.checkpoint_every if comm.size == 1 else 0, run_info(scene, preset, driver, t_end, fields),
-                               step=0 if resume is None else resume.step)
+    checkpoints = Checkpointer(out_dir, scene.run.checkpoint_every, run_info(scene, preset, driver, t_end, fields),
+                               step=0 if resume is None else resume.step, comm=comm)
     try:
         if driver == "fmpy":
             system, paths = colon_system(scene, out_dir, preset, t_end, fmu_dir, fmus, log)
@@ -231,12 +231,11 @@ def run_scene(scene: Scene, out_dir: str | Path, preset: str = "quick", *, drive
     return rec.finish("completed")
 
 
-def serial_reason(scene: Scene, driver: str, t_end: float, resume, k: int) -> str | None:
+def serial_reason(scene: Scene, driver: str, k: int) -> str | None:
     """Why this run cannot run on ``k > 1`` MPI ranks (what runs on one process only: the FMI master, EP-only and
-    study scenes, resume, EP on its own mesh, a run that would write checkpoints), None when it can; ``t_end`` (s)
-    decides whether a checkpoint would be written. Also checked by ``colontwin sweep --ranks K`` before it submits."""
-    import math
-
+    study scenes, the section mechanics, EP on its own mesh), None when it can. Checkpoints and ``--resume`` run on
+    any number of ranks (the checkpoint holds the partition-independent state, :mod:`colontwin.twin.global_state`).
+    Also checked by ``colontwin sweep --ranks K`` before it submits."""
     from colontwin.twin.specs import ep_only
 
     if scene.study is not None:
@@ -245,21 +244,15 @@ def serial_reason(scene: Scene, driver: str, t_end: float, resume, k: int) -> st
         return f"the FMI master (--driver {driver}) is serial: on {k} MPI ranks run --driver direct"
     if ep_only(scene):
         return f"EP-only scenes run on one process: run {scene.name!r} without mpiexec ({k} ranks)"
-    if resume is not None:
-        return f"resume runs on one process: run --resume without mpiexec ({k} ranks)"
     if scene.mechanics.model != "full":
         return f"mechanics.model = {scene.mechanics.model!r} is serial: run it without mpiexec ({k} ranks)"
     if scene.ep.mesh_preset != "same":
         return (f"EP on its own mesh ([ep] mesh_preset = {scene.ep.mesh_preset!r}) is serial: on {k} MPI ranks run "
                 "with --set ep.mesh_preset=same")
-    every, steps = int(scene.run.checkpoint_every), math.ceil(t_end / scene.run.H - 1e-9)
-    if every and steps >= every:
-        return (f"checkpoints are serial: on {k} MPI ranks run with --set run.checkpoint_every=0 "
-                f"({steps} steps would write one every {every})")
     return None
 
 
-def _ranks(scene: Scene, driver: str, t_end: float, resume):
+def _ranks(scene: Scene, driver: str):
     """The communicator of the run (MPI.COMM_WORLD: under ``mpiexec -n K`` the in-process driver distributes the
     mesh over the K ranks; the components and the loop run on all of them, rank 0 writes). On K > 1: ValueError for
     what runs on one process only (:func:`serial_reason`); the other ranks log warnings and errors only."""
@@ -268,7 +261,7 @@ def _ranks(scene: Scene, driver: str, t_end: float, resume):
     comm = MPI.COMM_WORLD
     if comm.size == 1:
         return comm
-    why = serial_reason(scene, driver, t_end, resume, comm.size)
+    why = serial_reason(scene, driver, comm.size)
     if why:
         raise ValueError(why)
     if comm.rank != 0:
