@@ -213,6 +213,7 @@ def test_two_ranks_killed_then_resumed_on_two_ranks(runs, tmp_path):
     r = _resume(2, out)
     assert r.returncode == 0, r.stderr[-3000:]
     assert all((out / f"rc.{k}").read_text() == "0" for k in (0, 1))
+    assert r.stdout.count("healthy_3d: 2 steps") == 1  # the result line once (rank 0)
     _assert_resumed_like(out, ref, ranks=2)
 
 

@@ -146,7 +146,9 @@ def _runners() -> dict:
 def _run(args: argparse.Namespace) -> int:
     if args.resume is not None:
         name, out, summary = _resume(args)
-        return _report(name, out, summary)
+        from colontwin.mpi import launcher_rank
+
+        return _report(name, out, summary) if launcher_rank() == 0 else 0  # MPI: rank 0 reports the result
     if args.scene is None:
         raise UsageError("run needs a SCENE (or --resume DIR)")
     scene = _load(args)  # every check on the scene and its overrides happens here, before anything is built
