@@ -19,6 +19,14 @@ sequence (the ring-mean deformed inner radius at the stations, zeroed at rest li
 by colontwin.lumen.replay from the t = 0 state (cubic in time, 8 sub-steps per H, BDF2: benchmarks/front.py's
 REPLAY). Errors over sensors x steps: relative L2 and max abs(p - p_ref) / max abs(p_ref).
 
+The coupled window (``--window RUN REF``, tabulated when measured):
+
+    SET="--H 0.4 --t-end 6 --driver direct --set run.checkpoint_every=0"
+    .venv/bin/colontwin -q run healthy_3d --preset layered --set ep.mesh_preset=fine $SET --out out/h3d_layered
+    .venv/bin/colontwin -q run healthy_3d --preset fine $SET --set mechanics.model=axisymmetric \\
+        --set mechanics.section_cells=8 --out out/h3d_section
+    .venv/bin/python benchmarks/mech_layered.py --window out/h3d_layered out/h3d_section --report-only
+
 Every model runs in its own process (its peak resident memory is the child's ru_maxrss); results are cached as JSON
 in out/mech_layered/ (``--rerun`` recomputes). Writes docs/benchmarks/mechanics_layered.md.
 """
@@ -142,6 +150,23 @@ def cached(kind: str, spec: str, steps: int, rerun: bool, run: bool = True) -> d
     return json.loads(path.read_text())
 
 
+def window(run: Path, ref: Path) -> None:
+    """The coupled run ``run`` (3-D) against ``ref`` (the section, same EP) -> OUT/window.json."""
+    from front_measures import catheter_replay, read_map
+    from front_measures import errors as map_errors
+    from front_variants import T_SKIP
+
+    s, s_ref = (json.loads((d / "summary.json").read_text()) for d in (run, ref))
+    steps = round(s["t_end_s"] / s["H_s"])
+    mech = s["timings"].get("mechanics_s", 0.0) / steps
+    out = {"preset": s["preset"], "ep_preset": s["ep_preset"], "H": s["H_s"], "t_end": s["t_end_s"],
+           "t_skip": T_SKIP, "mech_per_step": mech,
+           "lame": map_errors(*read_map(run / "hrm_lame.csv"), *read_map(ref / "hrm_lame.csv")),
+           "catheter": map_errors(*catheter_replay(run, s), *catheter_replay(ref, s_ref))}
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / "window.json").write_text(json.dumps(out, indent=1))
+
+
 def _commit() -> str:
     out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
     return out.stdout.strip() or "unknown"
@@ -189,6 +214,18 @@ def report(ref: dict, rows: list[dict], steps: int) -> str:
                      f"{r['setup']:.1f} | {sec[0]:.1f} | {sec[1:].mean():.2f} | {its[1:].mean():.1f} | "
                      f"{r['peak_rss_gb']:.2f} | {lame[0]:.3f} | {lame[1]:.3f} | {cath[0]:.3f} | {cath[1]:.3f} | "
                      f"{dr:.1e} |")
+    window = OUT / "window.json"
+    if window.exists():
+        w = json.loads(window.read_text())
+        lines += ["", "**A short healthy window in the coupled twin** (`--window RUN REF`): the healthy_3d scene, "
+                  f"{w['t_end']:g} s at H = {w['H']:g} s after the cached EP warm-up, the EP on `{w['ep_preset']}` for "
+                  f"both, in process; the run on `{w['preset']}` against the same scene with the section mechanics "
+                  f"(n_r = 8). Errors over t in [{w['t_skip']:g}, {w['t_end']:g}] s (front_measures.errors; the "
+                  "catheter map by the refined replay of each run's wall motion).", "",
+                  "| run | mechanics s / step | Lame rel L2 | Lame peak | catheter rel L2 | catheter peak |",
+                  "|---|---|---|---|---|---|",
+                  f"| {w['preset']} | {w['mech_per_step']:.1f} | {w['lame']['rel_l2']:.3f} | {w['lame']['peak']:.3f} | "
+                  f"{w['catheter']['rel_l2']:.3f} | {w['catheter']['peak']:.3f} |"]
     lines += ["", NOTES.rstrip()]
     return "\n".join(lines) + "\n"
 
@@ -202,8 +239,8 @@ NOTES = """
   is 0.49 (n_r = 2) and 0.41 (n_r = 4) off in the Lame reading, the section with 8 cells through the wall at the
   same axial size 0.48: what is left is the axial error. Halving the axial size (0.25 cm, n_r = 2, 1 cm around)
   gives 0.35 (the section at 0.25 cm: 0.26 with n_r = 8).
-* *The catheter reading meets 5 %:* 0.059 / 0.056 at 0.5 cm, 0.015 at 0.25 cm along z (3.9 GB, ~46 s per warm
-  solve in this run), and r_inner is within 3e-3 cm of the reference there.
+* *The catheter reading meets 5 % at 0.25 cm along z:* 0.015 (3.9 GB, ~46 s per warm solve in this run; 0.059 /
+  0.056 at 0.5 cm), and r_inner is within 3e-3 cm of the reference there.
 * *Along the tube it does not, at any size that fits here.* The section rows at n_r = 8 with n_z = 100, 200, 400,
   800 (axial cells of 0.5, 0.25, 0.125, 0.0625 cm) are the same model with the through-wall error removed: the
   Lame error falls 0.48, 0.26, 0.05, 0.014, i.e. the wave's sharp hoop-stress features at the band's edges (0.5
@@ -214,14 +251,16 @@ NOTES = """
 * *Against the tetrahedral presets* (docs/benchmarks/mechanics_axisymmetric.md, the same wave and reference): the
   `default` preset (0.5 cm, 2-4 tetrahedra through the wall, 0.20 M dofs) is 0.63 off in the Lame reading, the
   layered wall at 0.5 cm 0.49.
-* *Cost per dof.* At the same nodes (0.5 cm, n_r = 2, aspect 2) the Q2/Q1 hexahedra cost 1.6x the P2/P1 layered
-  tetrahedra per warm solve (27-node element tensors at 27 Gauss points against 10-node tensors at 6 points in 6
-  tetrahedra): the layered presets use tetrahedra.
+* *Cost per dof.* At the same sizes (0.5 cm, n_r = 2, aspect 2: 0.13 M and 0.14 M dofs) the Q2/Q1 hexahedra cost
+  1.7x the P2/P1 layered tetrahedra per warm solve (27-node element tensors at 27 Gauss points against 10-node
+  tensors at 6 points, 6 tetrahedra per quadrangle's worth of wall), for a Lame error no smaller (0.51 against
+  0.49) and a catheter error 3x larger: the layered presets use tetrahedra.
 * *The catheter reading* converges much faster along z than the Lame reading (section, n_r = 8: 0.15, 0.03, 0.002
   at n_z = 100, 200, 400): it follows the wall's motion, not its inner hoop stress.
 * Verdict on issue 20's target (5 % in both readings at a cost that fits 2 cores / 16 GB): met in the catheter
-  reading (0.25 cm layered), missed in the Lame reading by 7x (0.35 at best); the Lame reading needs ~0.1 cm along
-  the tube, which the 3-D wall with a MUMPS LU cannot afford here.
+  reading (0.25 cm layered: 1.5 % on the wave, 1.8 % in the coupled window), missed in the Lame reading (0.35 on
+  the wave, 0.14 in the coupled window, against 0.32 there for the `default` tetrahedra measured for issue 20);
+  the Lame reading needs ~0.1 cm along the tube, which the 3-D wall with a MUMPS LU cannot afford here.
 * The hexahedral row ran on a mesh built before the high-order optimisation and the Jacobian check
   (`LAYERED_VERSION` 1: gmsh's unoptimised interior high-order nodes); its solves converged, but it was not
   checked for folded cells.
@@ -242,10 +281,14 @@ def main() -> int:
     ap.add_argument("--rerun", action="store_true")
     ap.add_argument("--no-write", action="store_true")
     ap.add_argument("--report-only", action="store_true", help="tabulate the cached results, run nothing")
+    ap.add_argument("--window", nargs=2, metavar=("RUN", "REF"),
+                    help="first measure a coupled run against the section run REF (same EP) for the report")
     ap.add_argument("--one", nargs=2, metavar=("KIND", "SPEC"), help=argparse.SUPPRESS)
     ap.add_argument("--json", help=argparse.SUPPRESS)
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
+    if args.window:
+        window(*map(Path, args.window))
     if args.one:
         Path(args.json).write_text(json.dumps(run_one(*args.one, args.steps)))
         return 0

@@ -43,7 +43,7 @@ log = logging.getLogger(__name__)
 LAYERED_VERSION = 2
 
 #: Layered presets of the paper's tube: axial size (cm), cells through the wall, circumferential aspect, cell kind
-#: (tetrahedra: 1.6x cheaper per warm solve than Q2 hexahedra at the same nodes), and the tetrahedral preset the EP
+#: (tetrahedra: 1.7x cheaper per warm solve than Q2 hexahedra at the same sizes), and the tetrahedral preset the EP
 #: runs on when the scene says ``[ep] mesh_preset = 'same'``. Measured in docs/benchmarks/mechanics_layered.md:
 #: neither is within 5 % of the converged section in the Lame reading (the axial resolution is what limits them).
 LAYERED_PRESETS: dict[str, dict[str, Any]] = {
