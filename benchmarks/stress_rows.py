@@ -38,15 +38,22 @@ ROWS: list[Row] = [
     _run("H0.4", "H", "H = 0.4 s (default)", "--H", "0.4", "--t-end", "0.8", expect=OK),
     *(_run(f"H{h:g}", "H", f"H = {h:g} s", "--H", f"{h:g}", "--t-end", f"{2 * h:g}", expect=OK + ("run failed",),
            timeout=600) for h in (3.2, 6.4, 12.8, 25.6)),
-    # --- EP dt against the explicit-reaction limit dt* = 2 / (k_s (1 - a_s) + D_si) = 0.2062 s -----------------
+    # --- EP dt against the explicit-reaction limit: 'paper' dt* = 2 / (k_s (1 - a_s) + D_si) = 0.2062 s, 'strang'
+    # (the default, RK4 over dt/2) dt* = 5.5706 / (k_s (1 - a_s) + D_si) = 0.5743 s -------------------------------
     _run("dt0.05", "EP dt", "dt = 0.05 s", "--set", "ep.dt=0.05", "--H", "0.4", "--t-end", "0.8", expect=OK),
-    _run("dt0.2", "EP dt", "dt = 0.2 s (just below dt*)", "--set", "ep.dt=0.2", "--set", "run.max_halvings=1",
-         "--H", "0.4", "--t-end", "0.8", expect=OK),
-    _run("dt0.25", "EP dt", "dt = 0.25 s (past dt*)", "--set", "ep.dt=0.25", "--set", "run.max_halvings=1",
-         "--H", "0.5", "--t-end", "1.0", expect=("error",), message=r"stability limit 0\.2062 s", cheap=True),
-    _run("dt0.2-patch", "EP dt", "dt = 0.2 s, patch reaction factor 1.5 (dt* = 0.1375 s)", "--set", "ep.dt=0.2",
-         "--set", "run.max_halvings=1", "--set", "patch.patch_enabled=true", "--set", "ep.reaction_patch_factor=1.5",
-         "--H", "0.4", "--t-end", "0.8", expect=("error",), message=r"stability limit 0\.1375", cheap=True),
+    _run("dt0.55", "EP dt", "strang, dt = 0.55 s (just below dt*)", "--set", "ep.dt=0.55", "--set",
+         "run.max_halvings=0", "--H", "0.55", "--t-end", "1.1", expect=OK),
+    _run("dt0.6", "EP dt", "strang, dt = 0.6 s (past dt*)", "--set", "ep.dt=0.6", "--set", "run.max_halvings=1",
+         "--H", "1.2", "--t-end", "2.4", expect=("error",), message=r"stability limit 0\.5743 s", cheap=True),
+    _run("dt0.2", "EP dt", "paper, dt = 0.2 s (just below dt*)", "--set", "ep.scheme=paper", "--set", "ep.dt=0.2",
+         "--set", "run.max_halvings=1", "--H", "0.4", "--t-end", "0.8", expect=OK),
+    _run("dt0.25", "EP dt", "paper, dt = 0.25 s (past dt*)", "--set", "ep.scheme=paper", "--set", "ep.dt=0.25",
+         "--set", "run.max_halvings=1", "--H", "0.5", "--t-end", "1.0", expect=("error",),
+         message=r"stability limit 0\.2062 s", cheap=True),
+    _run("dt0.2-patch", "EP dt", "paper, dt = 0.2 s, patch reaction factor 1.5 (dt* = 0.1375 s)", "--set",
+         "ep.scheme=paper", "--set", "ep.dt=0.2", "--set", "run.max_halvings=1", "--set", "patch.patch_enabled=true",
+         "--set", "ep.reaction_patch_factor=1.5", "--H", "0.4", "--t-end", "0.8", expect=("error",),
+         message=r"stability limit 0\.1375", cheap=True),
     # --- luminal pressure p0 over [-1, 2] kPa, and the amplitudes: one step, no rollback (max_halvings = 0): p0 and
     # alpha are not scaled by H, so a halved step asks the same (measured: p0 = -1 kPa with max_halvings = 2 fails
     # three times the same way, 231 s) ------------------------------------------------------------------------

@@ -1,4 +1,5 @@
-"""Manufactured solutions for the EP solver: L2 error order ~2 in h (P1) and ~1 in dt (IMEX Euler).
+"""Manufactured solutions for the EP solver: L2 error order ~2 in h (P1), ~1 in dt ('paper', IMEX Euler) and ~2
+in dt ('strang': Heun reaction half-steps around a Crank-Nicolson diffusion step).
 
 Exact fields (all four, with the coupling, eps_i(z) and the cubic reactions active) on the unit square/interval:
     u_s = 0.4 + 0.3 phi e^{-t},  v_s = 0.1 + 0.2 phi sin t,  u_i = 0.5 + 0.3 phi cos t,  v_i = 0.2 phi e^{-t/2},
@@ -7,7 +8,9 @@ phi = prod_k cos(pi x_k), which satisfies the no-flux condition. The source is p
 
 * space: the source is made consistent with the time discretisation (difference quotient over the step, diffusion at
   t^{n+1}, reaction at t^n), so the remaining error is the spatial one only;
-* time: the plain source S(t^n) on a fine 1-D mesh (spatial error ~1e-6), so the error is the O(dt) splitting error.
+* space: scheme 'paper' (the consistent source is written for its steps);
+* time: the plain source S(t) on a fine 1-D mesh (spatial error ~1e-6), evaluated where each scheme evaluates the
+  reaction (t^n for 'paper'; the Heun stages for 'strang'), so the error is the scheme's temporal error.
 """
 
 from __future__ import annotations
@@ -70,8 +73,8 @@ def _source(solver, consistent: bool):
     return source
 
 
-def _run(mesh, dt, t_end, consistent, lumped=False):
-    s = EPSolver(mesh, {"dt": dt, "mass_lumping": lumped}, length=1.0)
+def _run(mesh, dt, t_end, consistent, lumped=False, scheme="paper"):
+    s = EPSolver(mesh, {"dt": dt, "mass_lumping": lumped, "scheme": scheme}, length=1.0)
     s.source = _source(s, consistent)
     x = s.V.tabulate_dof_coordinates().T[: mesh.geometry.dim]
     for name, val in zip(("u_s", "v_s", "u_i", "v_i"), _exact(x, 0.0)):
@@ -110,7 +113,7 @@ def test_space_order_3d():
         assert orders[-1] > 1.85 and orders[0] > 1.6, (name, orders, errs)
 
 
-def test_time_order_1d():
+def test_time_order_1d_paper():
     mesh = dolfinx.mesh.create_unit_interval(MPI.COMM_WORLD, 400)
     dts = [0.04, 0.02, 0.01, 0.005]
     errs = [_run(mesh, dt, 1.0, False) for dt in dts]
@@ -118,3 +121,12 @@ def test_time_order_1d():
         orders = _orders([e[name] for e in errs])
         assert all(0.88 < o < 1.1 for o in orders), (name, orders, errs)
         assert orders[-1] > 0.95, (name, orders)
+
+
+def test_time_order_1d_strang():
+    mesh = dolfinx.mesh.create_unit_interval(MPI.COMM_WORLD, 1600)
+    dts = [0.2, 0.1, 0.05, 0.025]
+    errs = [_run(mesh, dt, 1.0, False, scheme="strang") for dt in dts]
+    for name in ("u_s", "u_i", "v_i"):
+        orders = _orders([e[name] for e in errs])
+        assert all(1.9 < o < 2.2 for o in orders), (name, orders, errs)

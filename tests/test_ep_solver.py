@@ -18,33 +18,37 @@ P = resolve("ep").values
 
 
 # --- stability ------------------------------------------------------------------------------------------------------
-def test_stability_limit_value_and_refusal():
-    dt_max = max_stable_dt()
-    assert dt_max == pytest.approx(2.0 / (P["k_s"] * (1 - P["a_s"]) + P["D_si"]), rel=1e-12)
-    assert dt_max == pytest.approx(0.2062, abs=1e-4)
+@pytest.mark.parametrize("scheme, radius", [("paper", 2.0), ("strang", 4.0)])
+def test_stability_limit_value_and_refusal(scheme, radius):
+    """dt* = 2 / lambda for explicit Euler over dt ('paper'), 4 / lambda for Heun over dt/2 ('strang')."""
+    lam = P["k_s"] * (1 - P["a_s"]) + P["D_si"]
+    dt_max = max_stable_dt({"scheme": scheme})
+    assert dt_max == pytest.approx(radius / lam, rel=1e-12)
+    assert dt_max == pytest.approx({"paper": 0.2062, "strang": 0.4124}[scheme], abs=1e-4)
     mesh = dolfinx.mesh.create_unit_interval(MPI.COMM_WORLD, 4)
-    with pytest.raises(ValueError, match="stability limit"):
-        EPSolver(mesh, {"dt": 0.21})
+    with pytest.raises(ValueError, match=f"stability limit {dt_max:.4g} s of scheme '{scheme}'"):
+        EPSolver(mesh, {"dt": 1.02 * dt_max, "scheme": scheme})
     # a stiffer reaction inside the patch lowers the limit accordingly
     cells = np.arange(2, dtype=np.int32)
     with pytest.raises(ValueError, match="stability limit"):
-        EPSolver(mesh, {"dt": 0.1, "reaction_patch_factor": 3.0}, patch_cells=cells)
-    EPSolver(mesh, {"dt": 0.2}).close()
+        EPSolver(mesh, {"dt": 0.4 * dt_max, "reaction_patch_factor": 3.0, "scheme": scheme}, patch_cells=cells)
+    EPSolver(mesh, {"dt": 0.98 * dt_max, "scheme": scheme}).close()
 
 
-def test_bounded_over_1000s_and_explicit_instability_above_limit():
+@pytest.mark.parametrize("scheme", ["paper", "strang"])
+def test_bounded_over_1000s_and_explicit_instability_above_limit(scheme):
     mesh = dolfinx.mesh.create_interval(MPI.COMM_WORLD, 100, [0.0, 50.0])
-    s = EPSolver(mesh)
+    s = EPSolver(mesh, {"scheme": scheme})
     lo, hi = np.inf, -np.inf
     for _ in range(10):
         s.advance(s.t + 100.0)
         lo, hi = min(lo, s.u_s.x.array.min()), max(hi, s.u_s.x.array.max())
     s.close()
     assert -0.5 < lo < -0.2 and 0.85 < hi < 1.0, (lo, hi)
-    # above the limit the explicit reaction leaves the physical range (measured: blow-up from dt ~ 0.35 s)
-    s = EPSolver(mesh, {"dt": 0.4}, allow_unstable_dt=True)
+    # well above the limit the explicit reaction leaves the physical range (measured, 'paper': blow-up from ~0.35 s)
+    s = EPSolver(mesh, {"dt": 2.0 * max_stable_dt({"scheme": scheme}), "scheme": scheme}, allow_unstable_dt=True)
     with np.errstate(all="ignore"):
-        s.advance(100.0)
+        s.advance(s.dt * 500)
     u = s.u_s.x.array
     s.close()
     assert not np.all(np.isfinite(u)) or np.abs(u).max() > 10
@@ -87,7 +91,9 @@ def test_patch_diffusion_factor_slows_conduction_by_sqrt_fD():
     cv_host, cv_host_p = 2.0 / (a6[0] - a4[0]), 2.0 / (b6[0] - b4[0])
     cv0, cv1 = 3.0 / (a13[0] - a10[0]), 3.0 / (b13[0] - b10[0])
     assert cv_host_p == pytest.approx(cv_host, rel=1e-3)  # upstream of the patch: unchanged
-    assert 0.85 < cv0 < 0.98  # SMC-only CV with Table 1, cm/s (measured 0.914)
+    # SMC-only CV with Table 1, cm/s: 1.00667 at dt -> 0 (strang at dt = 0.0125 s; paper's Richardson limit 1.0064);
+    # strang at dt = 0.1 s measured 1.00628, paper 0.9145 (first order, -9 %)
+    assert cv0 == pytest.approx(1.00667, rel=1e-3)
     assert cv1 / cv0 == pytest.approx(np.sqrt(0.1), rel=0.03)  # CV ~ sqrt(D) inside the patch
     assert set(np.unique(np.round(s1.patch_fraction, 6))) == {0.0, 0.5, 1.0}
 
@@ -133,11 +139,11 @@ def test_mef_on_pulls_back_diffusion():
     ref = EPSolver(mesh, {"D_s": P["D_s"] * lam, "D_i": P["D_i"] * lam})
     plain = EPSolver(mesh)
     X = s.V.tabulate_dof_coordinates()[: s.n_nodes]
-    A0 = s._A["s"].copy()
-    assert (A0 - plain._A["s"]).norm() < 1e-12  # zero displacement: same as no feedback
+    A0 = s.diffusion.A["s"].copy()
+    assert (A0 - plain.diffusion.A["s"]).norm() < 1e-12  # zero displacement: same as no feedback
     s.set_displacement((lam - 1.0) * X)
     for k in ("s", "i"):
-        assert (s._A[k] - ref._A[k]).norm() < 1e-12 * ref._A[k].norm()
+        assert (s.diffusion.A[k] - ref.diffusion.A[k]).norm() < 1e-12 * ref.diffusion.A[k].norm()
     for x in (s, ref, plain):
         x.close()
 
@@ -200,12 +206,12 @@ def test_curved_cells_mass_consistent(tmp_path):
 
     geo = build_colon(length=4.0, mesh_size=1.0, patch=None, geometry_order=2, cache_dir=tmp_path)
     s = EPSolver.from_geometry(geo)
-    ones = s._A["s"].createVecRight()
+    ones = s.diffusion.A["s"].createVecRight()
     ones.set(1.0)
     for layer in ("s", "i"):
-        y = s._A[layer].createVecLeft()
-        s._A[layer].mult(ones, y)
-        assert np.max(np.abs(y.array - s._lumped_mass[: s.n_nodes])) < 1e-12
+        y = s.diffusion.A[layer].createVecLeft()
+        s.diffusion.A[layer].mult(ones, y)
+        assert np.max(np.abs(y.array - s.diffusion.lumped_mass)) < 1e-12
     vol = np.pi * (3.0**2 - 2.5**2) * 4.0
-    assert s._lumped_mass[: s.n_nodes].sum() == pytest.approx(vol, rel=2e-3)
+    assert s.diffusion.lumped_mass.sum() == pytest.approx(vol, rel=2e-3)
     s.close()

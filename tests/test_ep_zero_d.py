@@ -1,8 +1,9 @@
 """Single-cell (0-D) limits of the EP model, through the FE solver and against an independent scipy integration.
 
-A spatially uniform state stays uniform under no-flux diffusion, so on any mesh the FE solver reduces to explicit
-Euler on the reaction ODEs. The reference right-hand side below is written out again from the paper's eqs. 5-6
-(with the documented corrections) rather than taken from colontwin.ep.reaction, so it checks the reaction code too.
+A spatially uniform state stays uniform under no-flux diffusion, so on any mesh the FE solver reduces to its reaction
+integrator on the ODEs (explicit Euler over dt for 'paper', Heun over dt/2 twice for 'strang'). The reference
+right-hand side below is written out again from the paper's eqs. 5-6 (with the documented corrections) rather than
+taken from colontwin.ep.reaction, so it checks the reaction code too.
 """
 
 from __future__ import annotations
@@ -70,14 +71,19 @@ def test_icc_period_matches_scipy(coupled):
     assert abs(period_0d(P, eps, "both" if coupled else "icc", t_end=600.0) / T_ref - 1) < 1e-3
 
 
-def test_default_dt_period_error():
-    """With the paper's dt = 0.1 s the coupled-node period is within 1.5 % of the converged one (documented)."""
+@pytest.mark.parametrize("scheme, dt, tol", [("strang", 0.1, 1e-3), ("strang", 0.2, 1e-3), ("paper", 0.1, 0.015)])
+def test_default_dt_period_error(scheme, dt, tol):
+    """The coupled node's period against solve_ivp (rtol 1e-10): within 0.1 % with the default 'strang' at dt = 0.1
+    and 0.2 s (measured +0.010 %, +0.043 %), 1.5 % with 'paper' at dt = 0.1 s (first order: measured +1.16 %)."""
     eps = P["eps_i_proximal"]
-    s = _uniform_solver({}, eps)
+    s = _uniform_solver({"scheme": scheme, "dt": dt}, eps)
     t, tr = _fe_trace(s, 600.0)
     s.close()
     T_fe = np.mean(np.diff(upstroke_times(t[t > 300], tr[t > 300, 1])))
-    assert abs(T_fe / _scipy_period(eps, True) - 1) < 0.015
+    err = abs(T_fe / _scipy_period(eps, True) - 1)
+    assert err < tol
+    if scheme == "paper":
+        assert err > 0.5 * tol  # first order: the paper's error is real, not a loose bound
 
 
 def test_intrinsic_frequencies_of_defaults():

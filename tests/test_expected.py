@@ -16,10 +16,14 @@ def test_stored_front_holds_the_catalogue_runs():
     assert "benchmarks/reference/healthy_section" in front["reference"]
     from colontwin.twin.specs import run_preset
 
-    healthy = scenes.load("healthy")
+    healthy = scenes.load("healthy", {"ep": {"scheme": "paper"}})  # the scheme the stored front was measured with
     for preset in ("quick", "default"):  # `colontwin run healthy [--quick]`: the section on the EP's fine mesh
         e = expected_error(configuration(healthy, run_preset(healthy, preset)), front=front)
         assert e["variant"] == "f-ax-H0.1-chord", e
+    # the EP scheme changes the maps: a run with another scheme than the front's is not measured
+    strang = scenes.load("healthy", {"ep": {"scheme": "strang"}})
+    e = expected_error(configuration(strang, run_preset(strang, "default")), front=front)
+    assert e["variant"] is None and "ep_scheme = strang" in e["note"]
     for r in front["rows"]:
         assert 0.0 <= r["lame_rel_l2"] < 10 and 0.0 <= r["catheter_rel_l2"] < 10 and r["wall_s_per_sim_s"] > 0
 

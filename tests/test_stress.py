@@ -38,15 +38,17 @@ ROWS = {r.key: r for r in stress_rows.ROWS}
 # --- the fixes, in process --------------------------------------------------------------------------------------
 
 def test_solver_limits_are_scene_errors():
-    assert abs(max_stable_dt() - 2.0 / (10.0 * (1 - 0.06) + 0.3)) < 1e-12
-    assert abs(max_stable_dt() - 0.2062) < 5e-5
-    with pytest.raises(scenes.SceneError, match=r"scene healthy_3d: EP dt = 0\.25 s exceeds the explicit-reaction "
-                                                r"stability limit 0\.2062 s"):
-        scenes.load("healthy_3d", {"ep": {"dt": 0.25}, "run": {"H": 0.5, "max_halvings": 1}})
-    patch = {"patch": {"patch_enabled": True}, "ep": {"dt": 0.2, "reaction_patch_factor": 1.5}}
-    with pytest.raises(scenes.SceneError, match=r"stability limit 0\.1375 s .*reaction_patch_factor 1\.5"):
+    assert abs(max_stable_dt() - 4.0 / (10.0 * (1 - 0.06) + 0.3)) < 1e-12  # the default scheme: strang
+    assert abs(max_stable_dt({"scheme": "paper"}) - 0.2062) < 5e-5
+    with pytest.raises(scenes.SceneError, match=r"scene healthy_3d: EP dt = 0\.45 s exceeds the explicit-reaction "
+                                                r"stability limit 0\.4124 s of scheme 'strang'"):
+        scenes.load("healthy_3d", {"ep": {"dt": 0.45}, "run": {"H": 0.9, "max_halvings": 1}})
+    with pytest.raises(scenes.SceneError, match=r"stability limit 0\.2062 s of scheme 'paper'"):
+        scenes.load("healthy_3d", {"ep": {"dt": 0.25, "scheme": "paper"}, "run": {"H": 0.5, "max_halvings": 1}})
+    patch = {"patch": {"patch_enabled": True}, "ep": {"dt": 0.3, "reaction_patch_factor": 1.5}, "run": {"H": 0.6}}
+    with pytest.raises(scenes.SceneError, match=r"stability limit 0\.2749 s .*reaction_patch_factor 1\.5"):
         scenes.load("healthy_3d", patch)
-    assert scenes.load("healthy_3d", {**patch, "patch": {"patch_enabled": False}}).ep.dt == 0.2  # factor not used
+    assert scenes.load("healthy_3d", {**patch, "patch": {"patch_enabled": False}}).ep.dt == 0.3  # factor not used
     with pytest.raises(scenes.SceneError, match=r"alpha_c = 0\.4 .*F_a is singular; the limit is "
                                                 r"alpha_c < 1 / 2\.95 = 0\.339"):
         scenes.load("healthy_3d", {"mechanics": {"activation": "literal", "alpha_c": 0.4}})
@@ -63,14 +65,14 @@ def test_ep_feedback_refuses_nan_and_inverting_displacements():
     s = EPSolver(mesh, {"mechano_electric_feedback": True})
     X = s.V.tabulate_dof_coordinates()[: s.n_nodes]
     s.u_s.x.array[:] = 0.5
-    A0 = s._A["s"].copy()
+    A0 = s.diffusion.A["s"].copy()
     bad = np.zeros_like(X)
     bad[3, 1] = np.nan
     with pytest.raises(ValueError, match=r"displacement contains NaN or infinite values \(at 1 of 64 nodes\)"):
         s.set_displacement(bad)
     with pytest.raises(ValueError, match=r"inverts cells: det\(I \+ grad d\) = -1 <= 0"):
         s.set_displacement(-2.0 * X)  # x = -X: F = -I, det F = -1
-    assert np.all(s.displacement.x.array == 0.0) and (s._A["s"] - A0).norm() == 0.0  # unchanged
+    assert np.all(s.displacement.x.array == 0.0) and (s.diffusion.A["s"] - A0).norm() == 0.0  # unchanged
     s.set_displacement(0.1 * X)  # a stretch is fine
     s.step()
     assert np.all(np.isfinite(s.u_s.x.array))

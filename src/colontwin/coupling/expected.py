@@ -19,9 +19,10 @@ from typing import Any, Mapping
 #: The compact front table written by ``benchmarks/front_section.py`` (one row per variant).
 FRONT = Path(__file__).with_name("front.json")
 
-#: What a run's configuration and a front row must agree on, and the value a row without the key has.
+#: What a run's configuration and a front row must agree on, and the value a row without the key has (rows measured
+#: before the EP had a choice of scheme were measured with 'paper').
 KEYS = {"preset": None, "ep_preset": None, "element": "P2P1", "model": "full", "section_cells": None, "H": None,
-        "ep_dt": 0.1, "solver": "default"}
+        "ep_dt": 0.1, "ep_scheme": "paper", "solver": "default"}
 
 
 def load_front(path: Path = FRONT) -> dict[str, Any] | None:
@@ -35,7 +36,7 @@ def configuration(scene, preset: str, ep_preset: str | None = None) -> dict[str,
     m = scene.mechanics.as_dict()
     return {"preset": preset, "ep_preset": preset if ep_preset is None else ep_preset, "element": m["element"],
             "model": m["model"], "section_cells": int(m["section_cells"]) if m["model"] == "axisymmetric" else None,
-            "H": float(scene.run.H), "ep_dt": float(scene.ep.dt), "solver": m["solver"]}
+            "H": float(scene.run.H), "ep_dt": float(scene.ep.dt), "ep_scheme": scene.ep.scheme, "solver": m["solver"]}
 
 
 def _value(row: Mapping[str, Any], key: str) -> Any:

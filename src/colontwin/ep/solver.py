@@ -1,17 +1,25 @@
-"""Finite-element solver of the two-layer SMC/ICC model: P1, implicit Euler diffusion, explicit (IMEX) reaction.
+"""Finite-element solver of the two-layer SMC/ICC model (P1), with two time schemes (EP parameter ``scheme``).
 
-One step of ``dt`` (paper eq. 18 with the ionic-current interpolation of the reaction terms):
+``strang`` (the default, second order): Strang splitting of the node-wise reaction and the diffusion,
+
+    y <- Heun(y; t^n, dt/2)                                    (reaction, explicit trapezoidal RK2, node-wise)
+    (M + dt/2 K_x) u_x <- (M - dt/2 K_x) u_x,   x = s, i       (diffusion, Crank-Nicolson)
+    y <- Heun(y; t^n + dt/2, dt/2)
+
+with y = (u_s, v_s, u_i, v_i) and the reaction rates r [I_ion^s, R_s, I_ion^i, R_i] + S(t). Each sub-step is second
+order, so the splitting is (Strang 1968; the scheme family of openCARP and Chaste, docs/model/ep.md).
+
+``paper`` (first order): eq. 18 as printed, implicit Euler diffusion and explicit Euler reaction at t^n,
 
     (M + dt K_s) u_s^{n+1} = M (u_s^n + dt [r I_ion^s(u_s^n, v_s^n, u_i^n) + S_s(t^n)])
     (M + dt K_i) u_i^{n+1} = M (u_i^n + dt [r I_ion^i(u_s^n, u_i^n, v_i^n) + S_i(t^n)])
     v_s^{n+1} = v_s^n + dt r R_s(u_s^n, v_s^n),   v_i^{n+1} = v_i^n + dt r R_i(u_i^n, v_i^n)      (node-wise)
 
-with M the mass matrix (consistent, or lumped with ``mass_lumping``), K_x the stiffness matrix of D_x (cm^2/s;
-times ``D_patch_factor`` in the patch cells), r the nodal reaction factor (``reaction_patch_factor`` in the patch),
-and S an optional source (the paper's I_stim). No-flux boundaries are natural. Both system matrices are constant:
-they are assembled and factorised once (or given a CG preconditioner once), and a step is two vector updates, two
-matrix-vector products and two solves. The v-equations carry no diffusion: with the same mass matrix on both sides
-their update is exactly node-wise.
+M is the mass matrix (consistent, or lumped with ``mass_lumping``), K_x the stiffness matrix of D_x (cm^2/s; times
+``D_patch_factor`` in the patch cells), r the nodal reaction factor (``reaction_patch_factor`` in the patch), and S
+an optional source (the paper's I_stim). No-flux boundaries are natural. Both system matrices are constant
+(:mod:`colontwin.ep.forms`): assembled and factorised once, a step is node-wise updates, one or two matrix-vector
+products and one solve per layer. Either scheme is one-step: the state is the four fields and the clock.
 
 Units: length cm, time s, D_s, D_i in cm^2/s, rates 1/s, potentials dimensionless.
 """
@@ -20,57 +28,62 @@ from __future__ import annotations
 
 import json
 import os
-from time import perf_counter
 from typing import Any, Callable, Mapping
 
 import dolfinx_solver  # noqa: F401  (must precede dolfinx/petsc4py)
 
 import dolfinx
-import dolfinx.fem.petsc
 import numpy as np
 import ufl
-from petsc4py import PETSc
 
 from colontwin.ep.excitability import eps_i_nodes
+from colontwin.ep.forms import CG_PETSC_OPTIONS, DEFAULT_PETSC_OPTIONS, LU_PETSC_OPTIONS, Diffusion
 from colontwin.ep.reaction import reaction as _reaction
 from colontwin.mpi import global_max, global_min
 from colontwin.parameters import resolve
 
+__all__ = ["EPSolver", "FIELDS", "SCHEMES", "max_stable_dt", "check_dt", "DEFAULT_PETSC_OPTIONS",
+           "LU_PETSC_OPTIONS", "CG_PETSC_OPTIONS"]
+
 FIELDS = ("u_s", "v_s", "u_i", "v_i")
 
-#: PETSc options of the two diffusion solves unless ``petsc_options`` is given: the matrices are constant, so they are
-#: factorised once (MUMPS) and every solve is a forward/back substitution (faster than CG here, docs/benchmarks/ep.md).
-DEFAULT_PETSC_OPTIONS = {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"}
-LU_PETSC_OPTIONS = DEFAULT_PETSC_OPTIONS
-#: Iterative alternative: CG + Jacobi (set up once), warm-started from u^n.
-CG_PETSC_OPTIONS = {"ksp_type": "cg", "pc_type": "jacobi", "ksp_rtol": 1e-10, "ksp_atol": 1e-14,
-                    "ksp_initial_guess_nonzero": True}
+#: the time schemes and the theta of their diffusion step
+SCHEMES = {"strang": 0.5, "paper": 1.0}
+
+#: the reaction sub-step of each scheme as a multiple of dt, and the stability interval [-R, 0] of its explicit
+#: integrator on the real axis (explicit Euler and Heun alike: R = 2)
+_REACTION_STEP = {"paper": (1.0, 2.0), "strang": (0.5, 2.0)}
 
 
 def max_stable_dt(params: Any = None, reaction_factor: float = 1.0) -> float:
-    """Largest dt (s) for which the explicit reaction is linearly stable on the excited (plateau) branch.
+    """Largest dt (s) for which the explicit reaction of the params' ``scheme`` is linearly stable.
 
-    Forward Euler on du/dt = lambda u is stable for dt < 2/|lambda|. The stiffest eigenvalue the trajectories meet is
-    on the SMC plateau near u_s = 1: d/du_s [f(u_s) + F_s] = -k_s (1 - a_s) - alpha_s D_si (and likewise for the ICC
-    layer, which is less stiff with Table 1). ``reaction_factor`` scales the reaction (patch factor > 1 makes it
-    stiffer). Measured against runs in docs/benchmarks/ep.md.
+    The stiffest eigenvalue the trajectories meet is on the SMC plateau near u_s = 1: d/du_s [f(u_s) + F_s] =
+    -k_s (1 - a_s) - alpha_s D_si (and likewise for the ICC layer, which is less stiff with Table 1). Explicit Euler
+    ('paper', over dt) and Heun ('strang', over dt/2) are both stable for a sub-step h with h |lambda| <= 2, so
+    dt* = 2 / |lambda| ('paper', 0.2062 s with Table 1) and 4 / |lambda| ('strang', 0.4124 s); the diffusion steps
+    (implicit Euler, Crank-Nicolson) are unconditionally stable. ``reaction_factor`` scales the reaction (a patch
+    factor > 1 makes it stiffer). Measured against runs in docs/benchmarks/ep.md.
     """
     p = resolve("ep", _as_dict(params)).values
     lam_s = p["k_s"] * (1.0 - p["a_s"]) + abs(p["alpha_s"]) * p["D_si"]
     lam_i = p["k_i"] * (1.0 - p["a_i"]) + abs(p["alpha_i"]) * p["D_is"]
     lam = max(lam_s, lam_i, p["eps_s"], p["eps_i_proximal"], p["eps_i_distal"]) * max(reaction_factor, 1e-300)
-    return 2.0 / lam
+    fraction, radius = _REACTION_STEP[p["scheme"]]
+    return radius / lam / fraction
 
 
 def check_dt(params: Any = None, reaction_factor: float = 1.0) -> float:
     """The limit :func:`max_stable_dt` (s); ValueError naming it when the EP ``dt`` of ``params`` exceeds it (the
     solver's guard, also checked by the scene validation before anything is built)."""
-    dt = float(resolve("ep", _as_dict(params)).dt)
+    ep = resolve("ep", _as_dict(params))
+    dt = float(ep.dt)
     dt_max = max_stable_dt(params, max(reaction_factor, 1.0))
     if dt > dt_max:
         patch = f", reaction_patch_factor {reaction_factor:g}" if reaction_factor > 1.0 else ""
-        raise ValueError(f"EP dt = {dt:g} s exceeds the explicit-reaction stability limit {dt_max:.4g} s "
-                         f"(2 / (k_s (1 - a_s) + D_si) for these parameters{patch}); choose dt <= {dt_max:.4g} s")
+        bound = "2 / (k_s (1 - a_s) + D_si)" if ep.values["scheme"] == "paper" else "4 / (k_s (1 - a_s) + D_si)"
+        raise ValueError(f"EP dt = {dt:g} s exceeds the explicit-reaction stability limit {dt_max:.4g} s of scheme "
+                         f"{ep.values['scheme']!r} ({bound} for these parameters{patch}); choose dt <= {dt_max:.4g} s")
     return dt_max
 
 
@@ -95,7 +108,7 @@ class EPSolver:
     axis: index of the axial coordinate z (default 2 for 3-D geometry, else 0); z is measured from the mesh minimum.
     source: optional ``source(t) -> {field: nodal array or float}`` added to the reaction term of that field at
         t^n (the paper's I_stim; also the manufactured-solution source). Not multiplied by the patch factor.
-    cache_dir: where :meth:`warm_up` looks for / stores the entrained state (default :func:`colontwin.ep.entrain.default_cache_dir`).
+    cache_dir: where :meth:`warm_up` looks for / stores the entrained state (default :func:`colontwin.ep.warmup.default_cache_dir`).
     allow_unstable_dt: skip the dt <= :func:`max_stable_dt` check (stability studies only).
     """
 
@@ -112,6 +125,7 @@ class EPSolver:
         self.source = source
         self.mechano_electric_feedback = bool(p["mechano_electric_feedback"])
         self.mass_lumping = bool(p["mass_lumping"])
+        self.scheme = str(p["scheme"])
 
         # --- node data ------------------------------------------------------------------------------------------
         self.V = dolfinx.fem.functionspace(mesh, ("Lagrange", 1))
@@ -151,70 +165,15 @@ class EPSolver:
         r_max = global_max(self.comm, self.reaction_factor if self._n_all else [1.0])
         self.dt_max = max_stable_dt(self.params, max(r_max, 1.0)) if allow_unstable_dt else check_dt(self.params, r_max)
 
-        # --- forms, compiled once ---------------------------------------------------------------------------------
-        u = ufl.TrialFunction(self.V)
-        self._dt_c = dolfinx.fem.Constant(mesh, PETSc.ScalarType(self.dt))
-        self._D_s = dolfinx.fem.Constant(mesh, PETSc.ScalarType(p["D_s"]))
-        self._D_i = dolfinx.fem.Constant(mesh, PETSc.ScalarType(p["D_i"]))
-        if self.mass_lumping:
-            dxm = ufl.dx(domain=mesh, metadata={"quadrature_rule": "vertex", "quadrature_degree": 1})
-        else:
-            dxm = dx2
-        if self.mechano_electric_feedback:
-            gdim = mesh.geometry.dim
-            Vd = dolfinx.fem.functionspace(mesh, ("Lagrange", 1, (gdim,)))
-            self.displacement = dolfinx.fem.Function(Vd, name="displacement")
-            Fd = ufl.Identity(gdim) + ufl.grad(self.displacement)
-            Dt = ufl.det(Fd) * ufl.inv(Fd.T * Fd)  # J C^{-1}: diffusion pulled back to the reference configuration
-            D0 = dolfinx.fem.functionspace(mesh, ("DG", 0))  # det F at the cell midpoints: inverted cells refused
-            self._detF = (dolfinx.fem.Function(D0), dolfinx.fem.Expression(ufl.det(Fd), D0.element.interpolation_points))
-            grad_term = ufl.inner(Dt * ufl.grad(u), ufl.grad(w))
-            dxk = ufl.dx(domain=mesh, metadata={"quadrature_degree": 2})
-        else:
-            self.displacement = None
-            grad_term = ufl.inner(ufl.grad(u), ufl.grad(w))
-            # straight cells: grad u . grad w is constant (degree 0 is exact); curved cells: degree 2
-            curved = mesh.geometry.cmaps[0].degree > 1
-            dxk = ufl.dx(domain=mesh, metadata={"quadrature_degree": 2 if curved else 0})
-        self._a = {
-            "s": dolfinx.fem.form(u * w * dxm + self._dt_c * self._D_s * self.D_factor * grad_term * dxk),
-            "i": dolfinx.fem.form(u * w * dxm + self._dt_c * self._D_i * self.D_factor * grad_term * dxk),
-        }
-        # the diagonal of the mass in the system matrix (vertex rule; = row sums of the consistent mass on straight
-        # cells); the right-hand side uses the same numbers, so a uniform state stays uniform on curved cells too
-        lumped = dolfinx.fem.assemble_vector(dolfinx.fem.form(w * dxm))
-        lumped.scatter_reverse(dolfinx.la.InsertMode.add)
-        lumped.scatter_forward()
-        self._lumped_mass = lumped.array.copy()
-        self._A = {k: dolfinx.fem.petsc.assemble_matrix(a) for k, a in self._a.items()}
-        for A in self._A.values():
-            A.assemble()
-        if self.mass_lumping:
-            self._M = None
-        else:
-            self._M = dolfinx.fem.petsc.assemble_matrix(dolfinx.fem.form(u * w * dx2))
-            self._M.assemble()
-
-        # --- work vectors (w = u + dt I, b = M w) and solvers -----------------------------------------------------
-        self._w = {k: dolfinx.fem.Function(self.V) for k in ("s", "i")}
-        self._b = {k: self._A[k].createVecLeft() for k in ("s", "i")}
-        self.petsc_options = dict(DEFAULT_PETSC_OPTIONS if petsc_options is None else petsc_options)
-        self._ksp = {}
-        for k in ("s", "i"):
-            ksp = PETSc.KSP().create(self.comm)
-            ksp.setOperators(self._A[k])
-            ksp.setOptionsPrefix(f"colontwin_ep_{k}_")
-            opts = PETSc.Options(ksp.getOptionsPrefix())  # (prefixPush + del leaves the options set here)
-            for key, val in self.petsc_options.items():
-                opts[key] = val
-            ksp.setFromOptions()
-            for key in self.petsc_options:
-                del opts[key]
-            ksp.setUp()  # factorise / set up the preconditioner once
-            self._ksp[k] = ksp
-
+        # --- the diffusion (M + theta dt K), assembled and factorised once: colontwin.ep.forms ----------------------
+        self.diffusion = Diffusion(self.V, {"s": p["D_s"], "i": p["D_i"]}, self.D_factor, self.dt,
+                                   theta=SCHEMES[self.scheme], mass_lumping=self.mass_lumping,
+                                   feedback=self.mechano_electric_feedback, petsc_options=petsc_options)
+        self.displacement = self.diffusion.displacement
+        self.petsc_options = self.diffusion.petsc_options
         #: accumulated wall time of the KSP solves, their number and total iterations (benchmarks)
-        self.stats = {"solve_s": 0.0, "solves": 0, "ksp_its": 0}
+        self.stats = self.diffusion.stats
+        self._w = {k: dolfinx.fem.Function(self.V) for k in ("s", "i")}
         self._t0 = 0.0
         self._n = 0
         self.t = 0.0
@@ -234,21 +193,32 @@ class EPSolver:
 
     # ------------------------------------------------------------------------------------------------------------
     def step(self) -> None:
-        """Advance one dt: explicit node-wise reaction, then the two implicit diffusion solves."""
-        dt = self.dt
-        p = self.params.values
-        u_s, v_s, u_i, v_i = (getattr(self, n).x.array for n in FIELDS)
-        I_s, R_s, I_i, R_i = _reaction(u_s, v_s, u_i, v_i, p, self.eps_i)
+        """Advance one dt with the solver's ``scheme`` (module docstring)."""
+        if self.scheme == "paper":
+            self._step_imex_euler()
+        else:
+            self._step_strang()
+        self._n += 1
+        self.t = self._t0 + self._n * self.dt
+
+    def _rates(self, t: float, u_s, v_s, u_i, v_i):
+        """The four reaction rates (1/s) at the nodal state, times the patch factor r, plus the source at t."""
+        rates = _reaction(u_s, v_s, u_i, v_i, self.params.values, self.eps_i)
         if self._r is not None:
-            I_s *= self._r
-            R_s *= self._r
-            I_i *= self._r
-            R_i *= self._r
+            for term in rates:
+                term *= self._r
         if self.source is not None:
-            src = self.source(self.t)
-            for name, term in (("u_s", I_s), ("v_s", R_s), ("u_i", I_i), ("v_i", R_i)):
+            src = self.source(t)
+            for name, term in zip(FIELDS, rates):
                 if name in src:
                     term += src[name]
+        return rates
+
+    def _step_imex_euler(self) -> None:
+        """'paper' (eq. 18): explicit Euler reaction at t^n, implicit Euler diffusion."""
+        dt = self.dt
+        u_s, v_s, u_i, v_i = (getattr(self, n).x.array for n in FIELDS)
+        I_s, R_s, I_i, R_i = self._rates(self.t, u_s, v_s, u_i, v_i)
         w_s, w_i = self._w["s"].x.array, self._w["i"].x.array
         np.multiply(I_s, dt, out=w_s)
         w_s += u_s
@@ -256,20 +226,24 @@ class EPSolver:
         w_i += u_i
         v_s += dt * R_s
         v_i += dt * R_i
-        for k, u in (("s", self.u_s), ("i", self.u_i)):
-            b = self._b[k]
-            if self._M is None:
-                b.array_w[:] = self._lumped_mass[: self.n_nodes] * self._w[k].x.array[: self.n_nodes]
-            else:
-                self._M.mult(self._w[k].x.petsc_vec, b)
-            t0 = perf_counter()
-            self._ksp[k].solve(b, u.x.petsc_vec)
-            self.stats["solve_s"] += perf_counter() - t0
-            self.stats["solves"] += 1
-            self.stats["ksp_its"] += self._ksp[k].getIterationNumber()
-            u.x.scatter_forward()
-        self._n += 1
-        self.t = self._t0 + self._n * dt
+        self.diffusion.step("s", self._w["s"], self.u_s)
+        self.diffusion.step("i", self._w["i"], self.u_i)
+
+    def _react(self, t: float, h: float) -> None:
+        """Heun's method (explicit trapezoidal RK2) on the node-wise reaction ODEs from t over h, in place."""
+        y = [getattr(self, n).x.array for n in FIELDS]
+        k1 = self._rates(t, *y)
+        k2 = self._rates(t + h, *(a + h * k for a, k in zip(y, k1)))
+        for a, ka, kb in zip(y, k1, k2):
+            a += (0.5 * h) * (ka + kb)
+
+    def _step_strang(self) -> None:
+        """'strang': reaction over dt/2, Crank-Nicolson diffusion over dt, reaction over dt/2 (second order)."""
+        h = 0.5 * self.dt
+        self._react(self.t, h)
+        self.diffusion.step("s", self.u_s, self.u_s)
+        self.diffusion.step("i", self.u_i, self.u_i)
+        self._react(self.t + h, h)
 
     def advance(self, t_end: float) -> int:
         """Step until ``t_end`` (s), which must be t + k dt up to round-off; returns the number of steps k."""
@@ -297,24 +271,7 @@ class EPSolver:
         if not np.all(np.isfinite(arr)):
             bad = int(np.count_nonzero(~np.all(np.isfinite(arr), axis=1)))
             raise ValueError(f"displacement contains NaN or infinite values (at {bad} of {arr.shape[0]} nodes)")
-        nd = self.displacement.x.array.reshape(-1, gdim)
-        keep = nd.copy()
-        nd[: arr.shape[0]] = arr
-        self.displacement.x.scatter_forward()
-        J, expr = self._detF
-        J.interpolate(expr)
-        j_min = global_min(self.comm, J.x.array)
-        if not j_min > 0:
-            nd[:] = keep
-            raise ValueError(f"displacement inverts cells: det(I + grad d) = {j_min:.3g} <= 0 at a cell midpoint "
-                             "(feedback diffusion J C^-1 undefined)")
-        for k in ("s", "i"):
-            A = self._A[k]
-            A.zeroEntries()
-            dolfinx.fem.petsc.assemble_matrix(A, self._a[k])
-            A.assemble()
-            self._ksp[k].setOperators(A)
-            self._ksp[k].setUp()
+        self.diffusion.set_displacement(arr)
 
     def sample(self, sampler) -> dict[str, np.ndarray]:
         """u_s and u_i at the points of a :class:`colontwin.sampling.PointSampler` built on :attr:`V`."""
@@ -324,11 +281,11 @@ class EPSolver:
         """Replace the state by the one reached after ``duration`` s of EP alone from rest (cached on disk).
 
         This is the paper's entrainment run (Appendix A: 550 s) before the coupling; afterwards t = ``duration``.
-        The state is read from / written to :attr:`cache_dir` (default :func:`colontwin.ep.entrain.default_cache_dir`), keyed by mesh,
-        patch, parameters and ``duration`` (see :mod:`colontwin.ep.entrain`). With a ``source`` the warm-up is run
+        The state is read from / written to :attr:`cache_dir` (default :func:`colontwin.ep.warmup.default_cache_dir`), keyed by mesh,
+        patch, parameters and ``duration`` (see :mod:`colontwin.ep.warmup`). With a ``source`` the warm-up is run
         without the cache.
         """
-        from colontwin.ep.entrain import entrained_state
+        from colontwin.ep.warmup import entrained_state
 
         if self.source is not None:
             self.reset()
@@ -370,7 +327,7 @@ class EPSolver:
         """Digest of the mesh (node coordinates, cells) and the patch factors, in the mesh's input node order: it
         identifies where a state belongs and is the same on any number of ranks (collective)."""
         if self._fingerprint is None:
-            from colontwin.ep.entrain import fingerprint
+            from colontwin.ep.warmup import fingerprint
 
             self._fingerprint = fingerprint(self)
         return self._fingerprint
@@ -378,7 +335,7 @@ class EPSolver:
     def save(self, path: str | os.PathLike) -> None:
         """Write the state (fields in the input node order, clock, parameters, mesh fingerprint) to an ``.npz``
         file (collective: rank 0 writes; the file serves any number of ranks)."""
-        from colontwin.ep.entrain import global_state
+        from colontwin.ep.warmup import global_state
         from colontwin.mpi import root_first
 
         state = global_state(self)
@@ -397,7 +354,7 @@ class EPSolver:
 
     def load(self, path: str | os.PathLike) -> None:
         """Restore the state written by :meth:`save`; the mesh (fingerprint) must be the same."""
-        from colontwin.ep.entrain import set_global_state
+        from colontwin.ep.warmup import set_global_state
 
         state = self.read_state(path)
         if state["meta"]["fingerprint"] != self.fingerprint():
@@ -408,12 +365,7 @@ class EPSolver:
     # ------------------------------------------------------------------------------------------------------------
     def close(self) -> None:
         """Destroy the PETSc objects (KSPs, matrices, vectors) explicitly."""
-        for ksp in self._ksp.values():
-            ksp.destroy()
-        for obj in (*self._A.values(), *self._b.values(), self._M):
-            if obj is not None:
-                obj.destroy()
-        self._ksp, self._A, self._b, self._M = {}, {}, {}, None
+        self.diffusion.close()
 
     def __enter__(self):
         return self
