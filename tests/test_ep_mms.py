@@ -1,5 +1,5 @@
 """Manufactured solutions for the EP solver: L2 error order ~2 in h (P1), ~1 in dt ('paper', IMEX Euler) and ~2
-in dt ('strang': Heun reaction half-steps around a Crank-Nicolson diffusion step).
+in dt ('strang': RK4 reaction half-steps around a Crank-Nicolson diffusion step).
 
 Exact fields (all four, with the coupling, eps_i(z) and the cubic reactions active) on the unit square/interval:
     u_s = 0.4 + 0.3 phi e^{-t},  v_s = 0.1 + 0.2 phi sin t,  u_i = 0.5 + 0.3 phi cos t,  v_i = 0.2 phi e^{-t/2},
@@ -10,7 +10,7 @@ phi = prod_k cos(pi x_k), which satisfies the no-flux condition. The source is p
   t^{n+1}, reaction at t^n), so the remaining error is the spatial one only;
 * space: scheme 'paper' (the consistent source is written for its steps);
 * time: the plain source S(t) on a fine 1-D mesh (spatial error ~1e-6), evaluated where each scheme evaluates the
-  reaction (t^n for 'paper'; the Heun stages for 'strang'), so the error is the scheme's temporal error.
+  reaction (t^n for 'paper'; the RK4 stages for 'strang'), so the error is the scheme's temporal error.
 """
 
 from __future__ import annotations

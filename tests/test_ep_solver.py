@@ -18,13 +18,13 @@ P = resolve("ep").values
 
 
 # --- stability ------------------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("scheme, radius", [("paper", 2.0), ("strang", 4.0)])
+@pytest.mark.parametrize("scheme, radius", [("paper", 2.0), ("strang", 2 * 2.785293563405282)])
 def test_stability_limit_value_and_refusal(scheme, radius):
-    """dt* = 2 / lambda for explicit Euler over dt ('paper'), 4 / lambda for Heun over dt/2 ('strang')."""
+    """dt* = 2 / lambda for explicit Euler over dt ('paper'), 2 x 2.7853 / lambda for RK4 over dt/2 ('strang')."""
     lam = P["k_s"] * (1 - P["a_s"]) + P["D_si"]
     dt_max = max_stable_dt({"scheme": scheme})
     assert dt_max == pytest.approx(radius / lam, rel=1e-12)
-    assert dt_max == pytest.approx({"paper": 0.2062, "strang": 0.4124}[scheme], abs=1e-4)
+    assert dt_max == pytest.approx({"paper": 0.2062, "strang": 0.5743}[scheme], abs=1e-4)
     mesh = dolfinx.mesh.create_unit_interval(MPI.COMM_WORLD, 4)
     with pytest.raises(ValueError, match=f"stability limit {dt_max:.4g} s of scheme '{scheme}'"):
         EPSolver(mesh, {"dt": 1.02 * dt_max, "scheme": scheme})
@@ -91,9 +91,9 @@ def test_patch_diffusion_factor_slows_conduction_by_sqrt_fD():
     cv_host, cv_host_p = 2.0 / (a6[0] - a4[0]), 2.0 / (b6[0] - b4[0])
     cv0, cv1 = 3.0 / (a13[0] - a10[0]), 3.0 / (b13[0] - b10[0])
     assert cv_host_p == pytest.approx(cv_host, rel=1e-3)  # upstream of the patch: unchanged
-    # SMC-only CV with Table 1, cm/s: 1.00667 at dt -> 0 (strang at dt = 0.0125 s; paper's Richardson limit 1.0064);
-    # strang at dt = 0.1 s measured 1.00628, paper 0.9145 (first order, -9 %)
-    assert cv0 == pytest.approx(1.00667, rel=1e-3)
+    # SMC-only CV with Table 1, cm/s: 1.00671 at dt -> 0 (strang at dt = 0.0125 s; paper's Richardson limit 1.0064);
+    # strang at dt = 0.1 s measured 1.00869 (+0.20 %, 0.2 s: +0.94 %), paper 0.9145 (first order, -9 %)
+    assert cv0 == pytest.approx(1.00671, rel=3e-3)
     assert cv1 / cv0 == pytest.approx(np.sqrt(0.1), rel=0.03)  # CV ~ sqrt(D) inside the patch
     assert set(np.unique(np.round(s1.patch_fraction, 6))) == {0.0, 0.5, 1.0}
 

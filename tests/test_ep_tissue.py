@@ -31,10 +31,10 @@ def _cv_entrained(n, lumped, t_end=800.0, scheme="strang"):
     return conduction_velocity(np.arange(n_steps + 1) * s.dt, tr[:, 0], tr[:, 1], 20.0, 30.0)
 
 
-def test_cv_converges_monotonically(scheme="strang", cons_200=1.7855, lump_200=1.7609):
+def test_cv_converges_monotonically(scheme="strang", cons_200=1.7891, lump_200=1.7645):
     """Consistent mass overestimates the CV on coarse meshes (as the paper reports), lumped mass underestimates it;
     both converge monotonically to the same value. The default 'strang' at dt = 0.1 s converges to ~1.77 cm/s
-    (measured 1.9129 / 1.8216 / 1.7855 consistent, 1.5847 / 1.7247 / 1.7609 lumped at N = 50 / 100 / 200); 'paper'
+    (measured 1.9170 / 1.8253 / 1.7891 consistent, 1.5885 / 1.7283 / 1.7645 lumped at N = 50 / 100 / 200); 'paper'
     at the same dt carries its first-order time error, -7 % (benchmark: 1.647 / 1.642 cm/s at N = 450; 1.6560 /
     1.6332 cm/s at N = 200)."""
     Ns = (50, 100, 200)

@@ -1,7 +1,7 @@
 """Single-cell (0-D) limits of the EP model, through the FE solver and against an independent scipy integration.
 
 A spatially uniform state stays uniform under no-flux diffusion, so on any mesh the FE solver reduces to its reaction
-integrator on the ODEs (explicit Euler over dt for 'paper', Heun over dt/2 twice for 'strang'). The reference
+integrator on the ODEs (explicit Euler over dt for 'paper', RK4 over dt/2 twice for 'strang'). The reference
 right-hand side below is written out again from the paper's eqs. 5-6 (with the documented corrections) rather than
 taken from colontwin.ep.reaction, so it checks the reaction code too.
 """
@@ -74,7 +74,7 @@ def test_icc_period_matches_scipy(coupled):
 @pytest.mark.parametrize("scheme, dt, tol", [("strang", 0.1, 1e-3), ("strang", 0.2, 1e-3), ("paper", 0.1, 0.015)])
 def test_default_dt_period_error(scheme, dt, tol):
     """The coupled node's period against solve_ivp (rtol 1e-10): within 0.1 % with the default 'strang' at dt = 0.1
-    and 0.2 s (measured +0.010 %, +0.043 %), 1.5 % with 'paper' at dt = 0.1 s (first order: measured +1.16 %)."""
+    and 0.2 s (measured -0.0002 %, +0.0011 %), 1.5 % with 'paper' at dt = 0.1 s (first order: measured +1.16 %)."""
     eps = P["eps_i_proximal"]
     s = _uniform_solver({"scheme": scheme, "dt": dt}, eps)
     t, tr = _fe_trace(s, 600.0)

@@ -38,17 +38,17 @@ ROWS = {r.key: r for r in stress_rows.ROWS}
 # --- the fixes, in process --------------------------------------------------------------------------------------
 
 def test_solver_limits_are_scene_errors():
-    assert abs(max_stable_dt() - 4.0 / (10.0 * (1 - 0.06) + 0.3)) < 1e-12  # the default scheme: strang
+    assert abs(max_stable_dt() - 2 * 2.785293563405282 / (10.0 * (1 - 0.06) + 0.3)) < 1e-12  # default: strang
     assert abs(max_stable_dt({"scheme": "paper"}) - 0.2062) < 5e-5
-    with pytest.raises(scenes.SceneError, match=r"scene healthy_3d: EP dt = 0\.45 s exceeds the explicit-reaction "
-                                                r"stability limit 0\.4124 s of scheme 'strang'"):
-        scenes.load("healthy_3d", {"ep": {"dt": 0.45}, "run": {"H": 0.9, "max_halvings": 1}})
+    with pytest.raises(scenes.SceneError, match=r"scene healthy_3d: EP dt = 0\.6 s exceeds the explicit-reaction "
+                                                r"stability limit 0\.5743 s of scheme 'strang'"):
+        scenes.load("healthy_3d", {"ep": {"dt": 0.6}, "run": {"H": 1.2, "max_halvings": 1}})
     with pytest.raises(scenes.SceneError, match=r"stability limit 0\.2062 s of scheme 'paper'"):
         scenes.load("healthy_3d", {"ep": {"dt": 0.25, "scheme": "paper"}, "run": {"H": 0.5, "max_halvings": 1}})
-    patch = {"patch": {"patch_enabled": True}, "ep": {"dt": 0.3, "reaction_patch_factor": 1.5}, "run": {"H": 0.6}}
-    with pytest.raises(scenes.SceneError, match=r"stability limit 0\.2749 s .*reaction_patch_factor 1\.5"):
+    patch = {"patch": {"patch_enabled": True}, "ep": {"dt": 0.4, "reaction_patch_factor": 1.5}, "run": {"H": 0.4}}
+    with pytest.raises(scenes.SceneError, match=r"stability limit 0\.3829 s .*reaction_patch_factor 1\.5"):
         scenes.load("healthy_3d", patch)
-    assert scenes.load("healthy_3d", {**patch, "patch": {"patch_enabled": False}}).ep.dt == 0.3  # factor not used
+    assert scenes.load("healthy_3d", {**patch, "patch": {"patch_enabled": False}}).ep.dt == 0.4  # factor not used
     with pytest.raises(scenes.SceneError, match=r"alpha_c = 0\.4 .*F_a is singular; the limit is "
                                                 r"alpha_c < 1 / 2\.95 = 0\.339"):
         scenes.load("healthy_3d", {"mechanics": {"activation": "literal", "alpha_c": 0.4}})

@@ -94,8 +94,8 @@ EP = _table(
     Param("D_patch_factor", 1.0, "-", "diffusivity factor inside the patch (D^p = f_D D)", lo=0),
     Param("reaction_patch_factor", 1.0, "-", "factor on the reaction terms inside the patch", lo=0),
     Param("dt", 0.1, "s", "EP time step (stability limit colontwin.ep.solver.max_stable_dt)", lo=0, lo_open=True),
-    Param("scheme", "strang", "-", "EP time scheme (colontwin.ep.solver): 'strang' (second order: Heun reaction over "
-          "dt/2, Crank-Nicolson diffusion, Heun over dt/2) or 'paper' (eq. 18: explicit Euler reaction, implicit Euler "
+    Param("scheme", "strang", "-", "EP time scheme (colontwin.ep.solver): 'strang' (second order: RK4 reaction over "
+          "dt/2, Crank-Nicolson diffusion, RK4 over dt/2) or 'paper' (eq. 18: explicit Euler reaction, implicit Euler "
           "diffusion, first order)", kind="enum", choices=("strang", "paper")),
     Param("mechano_electric_feedback", False, "-", "pull diffusion back with the deformation (D J C^-1)", kind="bool"),
     Param("mass_lumping", False, "-", "lumped (vertex-rule) instead of consistent mass matrix", kind="bool"),

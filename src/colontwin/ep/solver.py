@@ -2,12 +2,15 @@
 
 ``strang`` (the default, second order): Strang splitting of the node-wise reaction and the diffusion,
 
-    y <- Heun(y; t^n, dt/2)                                    (reaction, explicit trapezoidal RK2, node-wise)
+    y <- RK4(y; t^n, dt/2)                                     (reaction, classical Runge-Kutta, node-wise)
     (M + dt/2 K_x) u_x <- (M - dt/2 K_x) u_x,   x = s, i       (diffusion, Crank-Nicolson)
-    y <- Heun(y; t^n + dt/2, dt/2)
+    y <- RK4(y; t^n + dt/2, dt/2)
 
 with y = (u_s, v_s, u_i, v_i) and the reaction rates r [I_ion^s, R_s, I_ion^i, R_i] + S(t). Each sub-step is second
-order, so the splitting is (Strang 1968; the scheme family of openCARP and Chaste, docs/model/ep.md).
+order (the reaction fourth), so the splitting is (Strang 1968; the scheme family of openCARP and Chaste,
+docs/model/ep.md). RK4 rather than a second-order reaction step: measured on the tube, the reaction's upstroke
+error dominates the splitting error (Heun: transit +2.7 % at dt = 0.1 s; RK4: -0.05 %), for two more reaction
+evaluations per half-step.
 
 ``paper`` (first order): eq. 18 as printed, implicit Euler diffusion and explicit Euler reaction at t^n,
 
@@ -50,9 +53,14 @@ FIELDS = ("u_s", "v_s", "u_i", "v_i")
 #: the time schemes and the theta of their diffusion step
 SCHEMES = {"strang": 0.5, "paper": 1.0}
 
+#: what each scheme integrates with, in the warm-up cache key (a change of integrator is a new trajectory)
+SCHEME_REVISION = {"strang": "rk4-cn-rk4", "paper": "euler-ie"}
+
+#: the real-axis stability boundary of the classical RK4 method: |R(z)| <= 1 on [-2.7853, 0]
+RK4_REAL_STABILITY = 2.785293563405282
 #: the reaction sub-step of each scheme as a multiple of dt, and the stability interval [-R, 0] of its explicit
-#: integrator on the real axis (explicit Euler and Heun alike: R = 2)
-_REACTION_STEP = {"paper": (1.0, 2.0), "strang": (0.5, 2.0)}
+#: integrator on the real axis (explicit Euler: R = 2; RK4: 2.7853)
+_REACTION_STEP = {"paper": (1.0, 2.0), "strang": (0.5, RK4_REAL_STABILITY)}
 
 
 def max_stable_dt(params: Any = None, reaction_factor: float = 1.0) -> float:
@@ -60,8 +68,8 @@ def max_stable_dt(params: Any = None, reaction_factor: float = 1.0) -> float:
 
     The stiffest eigenvalue the trajectories meet is on the SMC plateau near u_s = 1: d/du_s [f(u_s) + F_s] =
     -k_s (1 - a_s) - alpha_s D_si (and likewise for the ICC layer, which is less stiff with Table 1). Explicit Euler
-    ('paper', over dt) and Heun ('strang', over dt/2) are both stable for a sub-step h with h |lambda| <= 2, so
-    dt* = 2 / |lambda| ('paper', 0.2062 s with Table 1) and 4 / |lambda| ('strang', 0.4124 s); the diffusion steps
+    ('paper', over dt) is stable for h |lambda| <= 2 and RK4 ('strang', over dt/2) for h |lambda| <= 2.7853, so
+    dt* = 2 / |lambda| ('paper', 0.2062 s with Table 1) and 5.5706 / |lambda| ('strang', 0.5743 s); the diffusion steps
     (implicit Euler, Crank-Nicolson) are unconditionally stable. ``reaction_factor`` scales the reaction (a patch
     factor > 1 makes it stiffer). Measured against runs in docs/benchmarks/ep.md.
     """
@@ -81,7 +89,7 @@ def check_dt(params: Any = None, reaction_factor: float = 1.0) -> float:
     dt_max = max_stable_dt(params, max(reaction_factor, 1.0))
     if dt > dt_max:
         patch = f", reaction_patch_factor {reaction_factor:g}" if reaction_factor > 1.0 else ""
-        bound = "2 / (k_s (1 - a_s) + D_si)" if ep.values["scheme"] == "paper" else "4 / (k_s (1 - a_s) + D_si)"
+        bound = "2 / (k_s (1 - a_s) + D_si)" if ep.values["scheme"] == "paper" else "5.571 / (k_s (1 - a_s) + D_si)"
         raise ValueError(f"EP dt = {dt:g} s exceeds the explicit-reaction stability limit {dt_max:.4g} s of scheme "
                          f"{ep.values['scheme']!r} ({bound} for these parameters{patch}); choose dt <= {dt_max:.4g} s")
     return dt_max
@@ -230,15 +238,21 @@ class EPSolver:
         self.diffusion.step("i", self._w["i"], self.u_i)
 
     def _react(self, t: float, h: float) -> None:
-        """Heun's method (explicit trapezoidal RK2) on the node-wise reaction ODEs from t over h, in place."""
+        """The classical fourth-order Runge-Kutta method on the node-wise reaction ODEs from t over h, in place."""
         y = [getattr(self, n).x.array for n in FIELDS]
-        k1 = self._rates(t, *y)
-        k2 = self._rates(t + h, *(a + h * k for a, k in zip(y, k1)))
-        for a, ka, kb in zip(y, k1, k2):
-            a += (0.5 * h) * (ka + kb)
+        y0 = [a.copy() for a in y]
+        k = self._rates(t, *y0)
+        acc = [q.copy() for q in k]
+        for c, w in ((0.5, 2.0), (0.5, 2.0), (1.0, 1.0)):
+            k = self._rates(t + c * h, *(a + (c * h) * q for a, q in zip(y0, k)))
+            for s_, q in zip(acc, k):
+                s_ += w * q
+        for a, a0, s_ in zip(y, y0, acc):
+            np.multiply(s_, h / 6.0, out=a)
+            a += a0
 
     def _step_strang(self) -> None:
-        """'strang': reaction over dt/2, Crank-Nicolson diffusion over dt, reaction over dt/2 (second order)."""
+        """'strang': reaction (RK4) over dt/2, Crank-Nicolson diffusion over dt, reaction over dt/2 (second order)."""
         h = 0.5 * self.dt
         self._react(self.t, h)
         self.diffusion.step("s", self.u_s, self.u_s)

@@ -84,9 +84,12 @@ def set_global_state(solver, state) -> None:
 
 def state_key(solver, t_warmup: float) -> str:
     """Cache key of the warm-up state of ``solver`` (mesh/patch fingerprint + dynamics parameters + t_warmup)."""
+    from colontwin.ep.solver import SCHEME_REVISION
+
     params = {k: v for k, v in solver.params.as_dict().items() if k not in _NOT_IN_KEY}
-    blob = json.dumps({"mesh": solver.fingerprint(), "params": params, "t_warmup": float(t_warmup),
-                       "length": solver.length, "axis": solver.axis}, sort_keys=True)
+    key = {"mesh": solver.fingerprint(), "params": params, "t_warmup": float(t_warmup), "length": solver.length,
+           "axis": solver.axis, "integrator": SCHEME_REVISION[params["scheme"]]}
+    blob = json.dumps(key, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 
