@@ -31,7 +31,9 @@ import colontwin
 from colontwin import cli, scenes
 
 SRC = Path(colontwin.__file__).resolve().parents[1]
-CV_DOC = {50: 1.7850, 100: 1.6896}  # docs/benchmarks/ep.md, consistent mass, 800 s, dt = 0.1 s
+# consistent mass, 600 s, dt = 0.1 s, the default EP scheme 'strang' (measured; docs/benchmarks/ep.md's CV table,
+# 1.7850 / 1.6896 at N = 50 / 100, is the 'paper' scheme's, whose first-order time error slows the wave ~7 %)
+CV_DOC = {50: 1.9161, 100: 1.8257}
 UNIAXIAL_DOC = {("max", 90.0): 20.499, ("min", 90.0): 16.405, ("max", 0.0): 749.154, ("min", 0.0): 73.243}
 R_O_AT_1KPA = 3.3817  # cm, docs/benchmarks/mechanics.md (clamped 3.5 cm tube, P2/P1, 11 pressures)
 
@@ -67,7 +69,7 @@ def test_conduction_velocity_quick(tmp_path):
     assert s["status"] == "completed" and s["mode"] == s["study"] == "conduction_velocity"
     assert s["steps"] == {"ep_steps": 3 * 6000, "mechanics_solves": 0}
     assert {"setup_s", "ep_s", "io_s"} <= set(s["timings"]) and "mechanics_s" not in s["timings"]
-    assert s["settings"]["t_end"] == 600.0 and "CV 1.78" in r.stdout
+    assert s["settings"]["t_end"] == 600.0 and "CV 1.9" in r.stdout
 
 
 def test_calibration_uniaxial_quick_under_the_fmpy_driver(tmp_path):

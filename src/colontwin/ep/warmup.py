@@ -84,7 +84,7 @@ def set_global_state(solver, state) -> None:
 
 def state_key(solver, t_warmup: float) -> str:
     """Cache key of the warm-up state of ``solver`` (mesh/patch fingerprint + dynamics parameters + t_warmup)."""
-    from colontwin.ep.solver import SCHEME_REVISION
+    from colontwin.ep.schemes import SCHEME_REVISION
 
     params = {k: v for k, v in solver.params.as_dict().items() if k not in _NOT_IN_KEY}
     key = {"mesh": solver.fingerprint(), "params": params, "t_warmup": float(t_warmup), "length": solver.length,
