@@ -1,0 +1,299 @@
+"""The healthy scene's work-precision front on the reference's 10 Hz grid, with a reference whose distance from
+converged is measured in every discretisation parameter.
+
+    .venv/bin/python benchmarks/front_healthy.py --run [NAME ...] [--jobs 2]   # the runs below, into out/front_healthy
+    .venv/bin/python benchmarks/front_healthy.py --store                      # their small outputs -> benchmarks/front_outputs
+    .venv/bin/python benchmarks/front_healthy.py                              # measure: docs, figure, front.json
+
+Every run is ``colontwin run healthy`` (the section mechanics, the EP on the `fine` mesh; the catalogue's scene)
+for T = 20 s after the 550 s warm-up, in process, with the overrides of :data:`RUNS`. The reference is ``ref``
+(n_r = 8 cells through the wall, the `default` mechanics solver, H = dt = 0.1 s with the second-order EP); each
+discretisation parameter has an evidence run that changes it alone (:data:`EVIDENCE`): finer where a finer level
+runs here, coarser where it does not (then the change is the coarser level's error, and at the parameter's order
+p the reference's own error is that change / (2^p - 1), Richardson). Every run is measured against the reference
+with :func:`colontwin.manometry.map_error.map_errors`: on the reference's 10 Hz grid, the run interpolated in time
+as displayed, for t in [2, 20] s, relative L2 and peak error in absolute time and after the best global shift, in
+both readings (the run's own catheter map ``hrm.csv`` as written, and the Lame map ``hrm_lame.csv``).
+
+``--store`` copies each finished run's two maps and a compact summary to ``benchmarks/front_outputs/<name>/`` (the
+reference's to ``benchmarks/reference/healthy_section/``) with their provenance; the measurement reads only those
+stored files, so tests/test_front_outputs.py recomputes front.json's numbers from the repository.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import shutil
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from report import figure_path, machine, write_part  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "out" / "front_healthy"
+STORE = ROOT / "benchmarks" / "front_outputs"
+REFERENCE = ROOT / "benchmarks" / "reference" / "healthy_section"
+T_END = 20.0
+DEFAULT = "default"  # `colontwin run healthy`: the catalogue's configuration
+log = logging.getLogger("front_healthy")
+
+#: name -> the overrides of `colontwin run healthy` (section -> key -> value); H in run.H
+_REF = {"mechanics": {"section_cells": 8, "solver": "default"}}
+RUNS: dict[str, dict] = {
+    "ref": _REF,
+    "ev-dt": {**_REF, "ep": {"dt": 0.05}},
+    "ev-H": {**_REF, "ep": {"dt": 0.05}, "run": {"H": 0.05}},
+    "ev-ep": {**_REF, "ep": {"mesh_preset": "default"}},
+    "ev-q": {"mechanics": {**_REF["mechanics"], "quadrature_degree": 4}},
+    "ev-nr": {"mechanics": {"section_cells": 4, "solver": "default"}},
+    DEFAULT: {},
+    "H0.2-dt0.2": {"ep": {"dt": 0.2}, "run": {"H": 0.2}},
+    "H0.4-dt0.2": {"ep": {"dt": 0.2}, "run": {"H": 0.4}},
+    "epd": {"ep": {"mesh_preset": "default"}},
+    "paper-ep": {"ep": {"scheme": "paper"}},
+}
+#: parameter -> (evidence run, how it differs from the reference, the parameter's order, finer or coarser)
+EVIDENCE = {
+    "EP time step": ("ev-dt", "EP dt = 0.05 s (reference 0.1 s)", 2, "finer"),
+    "communication step H": ("ev-H", "H = dt = 0.05 s (against ev-dt: H = 0.1 s, dt = 0.05 s)", 1, "finer"),
+    "EP mesh": ("ev-ep", "EP on `default` (h = 0.5 cm; reference `fine`, 0.25 cm)", 2, "coarser"),
+    "mechanics cells through the wall": ("ev-nr", "n_r = 4 (reference 8)", 2, "coarser"),
+    "quadrature": ("ev-q", "quadrature degree 4 (reference: the element's default, 3)", None, "finer"),
+    "nonlinear solver and its tolerance": ("ev-nr", "the default configuration's 'chord' against 'default' at "
+                                           "n_r = 4 (row `default` against ev-nr)", None, "other"),
+}
+
+
+def _sets(overrides: dict) -> list[str]:
+    out = []
+    for sec, kv in overrides.items():
+        for k, v in kv.items():
+            out += ["--set", f"{sec}.{k}={json.dumps(v) if isinstance(v, str) else v}"]
+    return out
+
+
+def run(name: str, rerun: bool = False) -> Path:
+    """``colontwin run healthy`` with the overrides of ``name`` into out/front_healthy/<name> (a subprocess)."""
+    out = OUT / name
+    done = out / "summary.json"
+    if done.exists() and not rerun and json.loads(done.read_text()).get("status") == "completed":
+        return out
+    cmd = [sys.executable, "-m", "colontwin.cli", "-q", "run", "healthy", "--t-end", f"{T_END:g}", "--driver",
+           "direct", "--set", "run.checkpoint_every=0", "--set", "run.max_halvings=0", *_sets(RUNS[name]),
+           "--out", str(out)]
+    log.info("%s: %s", name, " ".join(cmd[2:]))
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out.with_suffix(".log"), "w") as f:
+        proc = subprocess.run(cmd, cwd=ROOT, stdout=f, stderr=subprocess.STDOUT)
+    log.info("%s: exit %d", name, proc.returncode)
+    return out
+
+
+# --- stored outputs -------------------------------------------------------------------------------------------
+def read_map(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(t, p) of an hrm CSV (s, kPa; one column per sensor)."""
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    return data[:, 0], data[:, 1:]
+
+
+def _commit() -> str:
+    return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
+                          text=True).stdout.strip()
+
+
+def store(names: list[str]) -> None:
+    """Copy each finished run's maps and a compact summary into the repository (the reference's into REFERENCE)."""
+    for name in names:
+        src = OUT / name
+        if not (src / "summary.json").exists():
+            continue
+        s = json.loads((src / "summary.json").read_text())
+        if s.get("status") != "completed":
+            continue
+        dst = REFERENCE if name == "ref" else STORE / name
+        dst.mkdir(parents=True, exist_ok=True)
+        for f in ("hrm.csv", "hrm_lame.csv"):
+            shutil.copy(src / f, dst / f)
+        timings = s.get("timings", {})
+        loop = sum(timings.get(k, 0.0) for k in ("ep_s", "mechanics_s", "lumen_s", "exchange_s", "state_s"))
+        compact = {"name": name, "command": "colontwin run healthy --t-end 20 --driver direct "
+                   + " ".join(_sets(RUNS[name])), "overrides": RUNS[name],
+                   "configuration": s.get("configuration"), "t_end_s": s.get("t_end_s"), "H_s": s.get("H_s"),
+                   "steps": s.get("steps"), "loop_s": loop, "wall_s": s.get("wall_s"),
+                   "wall_s_per_sim_s": loop / float(s["t_end_s"]), "commit": s.get("commit") or _commit(),
+                   "machine": f"{machine()} (shared with other jobs)"}
+        (dst / ("provenance.json" if name == "ref" else "run.json")).write_text(json.dumps(compact, indent=1) + "\n")
+        log.info("stored %s -> %s", name, dst.relative_to(ROOT))
+
+
+def stored(name: str) -> Path:
+    return REFERENCE if name == "ref" else STORE / name
+
+
+def _info(name: str) -> dict:
+    return json.loads((stored(name) / ("provenance.json" if name == "ref" else "run.json")).read_text())
+
+
+# --- measure --------------------------------------------------------------------------------------------------
+READINGS = {"lame": "hrm_lame.csv", "catheter": "hrm.csv"}
+
+
+def errors_against(name: str, ref: str = "ref") -> dict:
+    """The map errors of stored run ``name`` against stored run ``ref`` in both readings."""
+    from colontwin.manometry.map_error import map_errors
+
+    return {k: map_errors(*read_map(stored(name) / f), *read_map(stored(ref) / f)) for k, f in READINGS.items()}
+
+
+def measure() -> dict:
+    """Every stored run against the reference, and the evidence of each parameter."""
+    rows = {n: {"errors": errors_against(n), **_info(n)} for n in RUNS if n != "ref" and (stored(n) / "hrm.csv").exists()}
+    evidence = {}
+    for what, (name, how, order, direction) in EVIDENCE.items():
+        if name not in rows:
+            continue
+        if what.startswith("communication step"):
+            e = errors_against("ev-H", "ev-dt") if "ev-dt" in rows else None
+        elif what.startswith("nonlinear solver"):
+            e = errors_against(DEFAULT, "ev-nr") if DEFAULT in rows else None
+        else:
+            e = rows[name]["errors"]
+        if e is None:
+            continue
+        est = {}
+        for k, v in e.items():
+            d = v["rel_l2"]
+            if direction == "coarser" and order:  # the reference's own error, Richardson at the parameter's order
+                est[k] = d / (2 ** order - 1)
+            elif direction == "finer" and order:  # the reference is the coarser level here
+                est[k] = d * (2 ** order) / (2 ** order - 1)
+            else:
+                est[k] = d
+        evidence[what] = {"run": name, "how": how, "order": order, "direction": direction, "errors": e,
+                          "reference_error_estimate": est}
+    return {"rows": rows, "evidence": evidence, "reference": _info("ref")}
+
+
+def write_front(m: dict) -> None:
+    """front.json: what each measured configuration quotes as its expected error (colontwin.coupling.expected)."""
+    from colontwin.coupling.expected import FRONT
+
+    ref = m["reference"]["configuration"]
+    out = {"scene": "healthy", "grid": "the reference's 10 Hz grid, the run interpolated in time",
+           "window_s": [2.0, T_END],
+           "reference": (f"benchmarks/reference/healthy_section (section n_r = {ref['section_cells']}, EP on "
+                         f"{ref['ep_preset']}, EP dt = {ref['ep_dt']:g} s ({ref['ep_scheme']}), H = {ref['H']:g} s, "
+                         f"solver {ref['solver']})"),
+           "rows": []}
+    for name, r in sorted(m["rows"].items(), key=lambda kv: kv[1]["wall_s_per_sim_s"]):
+        e = r["errors"]
+        row = {"name": name, **{k: v for k, v in r["configuration"].items()},
+               "wall_s_per_sim_s": round(r["wall_s_per_sim_s"], 3)}
+        for k in READINGS:
+            row.update({f"{k}_rel_l2": e[k]["rel_l2"], f"{k}_peak": e[k]["peak"],
+                        f"{k}_rel_l2_aligned": e[k]["rel_l2_aligned"], f"{k}_shift": e[k]["shift"]})
+        out["rows"].append(row)
+    FRONT.write_text(json.dumps(out, indent=1) + "\n")
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.2f} %"
+
+
+def report(m: dict) -> str:
+    ref = m["reference"]
+    lines = ["# The healthy front on the 10 Hz grid (`benchmarks/front_healthy.py`)", "",
+             f"{ref['machine']}; runs at commit {ref['commit']}. Every run: `colontwin run healthy --t-end 20 "
+             "--driver direct` with the overrides named, 20 s after the 550 s warm-up; errors on the reference's "
+             "10 Hz grid (each run interpolated in time as displayed), t in [2, 20] s, relative L2 over sensors x "
+             "samples and peak error, in absolute time and after the best global time shift; both readings: the "
+             "catheter map each run writes (`hrm.csv`) and the Lame map (`hrm_lame.csv`). Stored maps: "
+             "`benchmarks/front_outputs/`, the reference's `benchmarks/reference/healthy_section/` "
+             "(tests/test_front_outputs.py recomputes front.json from them).", "",
+             f"**Reference** `ref`: `{ref['command']}`, {ref['loop_s'] / 60:.1f} min of loop.", "",
+             "## How far the reference is from converged, per parameter", "",
+             "| parameter | evidence run | change of the maps (Lame / catheter rel L2) | order | the reference's error "
+             "(estimate, Lame / catheter) |", "|---|---|---|---|---|"]
+    worst = (0.0, "")
+    for what, ev in m["evidence"].items():
+        e, est = ev["errors"], ev["reference_error_estimate"]
+        order = "-" if ev["order"] is None else str(ev["order"])
+        lines.append(f"| {what} | {ev['run']}: {ev['how']} | {_pct(e['lame']['rel_l2'])} / "
+                     f"{_pct(e['catheter']['rel_l2'])} | {order} | {_pct(est['lame'])} / {_pct(est['catheter'])} |")
+        worst = max(worst, (max(est.values()), what))
+    lines += ["", f"The largest remaining error of the reference: **{worst[1]}** ({_pct(worst[0])}, estimate).", "",
+              "## The front", "",
+              "| run | wall s / sim s | Lame rel L2 | Lame peak | Lame aligned (shift s) | catheter rel L2 | "
+              "catheter peak | catheter aligned (shift s) |", "|---|---|---|---|---|---|---|---|"]
+    for name, r in sorted(m["rows"].items(), key=lambda kv: kv[1]["wall_s_per_sim_s"]):
+        e = r["errors"]
+        mark = " (default)" if name == DEFAULT else ""
+        lines.append(f"| {name}{mark} | {r['wall_s_per_sim_s']:.2f} | {_pct(e['lame']['rel_l2'])} | "
+                     f"{_pct(e['lame']['peak'])} | {_pct(e['lame']['rel_l2_aligned'])} ({e['lame']['shift']:+.2f}) | "
+                     f"{_pct(e['catheter']['rel_l2'])} | {_pct(e['catheter']['peak'])} | "
+                     f"{_pct(e['catheter']['rel_l2_aligned'])} ({e['catheter']['shift']:+.2f}) |")
+    lines += ["", "Overrides of each run:", ""]
+    for name, r in m["rows"].items():
+        lines.append(f"* `{name}`: {r['command'].split('direct', 1)[1].strip() or '(none: the catalogue scene)'}")
+    lines += ["", "![run time against HRM error on the 10 Hz grid](../figures/front_healthy.png)"]
+    return "\n".join(lines) + "\n"
+
+
+def figure(m: dict) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.4), constrained_layout=True)
+    for ax, key in zip(axes, READINGS):
+        for name, r in m["rows"].items():
+            if name.startswith("ev-"):
+                continue
+            x, y = r["wall_s_per_sim_s"], max(r["errors"][key]["rel_l2"], 1e-4)
+            ax.loglog(x, y, "o", color="C1")
+            ax.annotate(name, (x, y), fontsize=7, xytext=(3, 2), textcoords="offset points")
+            if name == DEFAULT:
+                ax.loglog(x, y, "o", mfc="none", mec="k", ms=13, mew=1.5)
+        ax.axhline(0.05, color="0.6", lw=0.8, ls="--")
+        ax.set_xlabel("wall s per simulated s (2 cores, shared)")
+        ax.set_ylabel("relative L2 error on the 10 Hz grid")
+        ax.set_title(f"{key} reading", fontsize=10)
+        ax.grid(True, which="both", alpha=0.3)
+    fig.savefig(figure_path("front_healthy.png"), dpi=110)
+    plt.close(fig)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--run", nargs="*", help="run these (default: all missing) into out/front_healthy")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--rerun", action="store_true")
+    ap.add_argument("--store", action="store_true", help="copy finished runs' maps into the repository")
+    args = ap.parse_args()
+    logging.basicConfig(level=logging.INFO, format="[front_healthy] %(message)s")
+    if args.run is not None:
+        names = args.run or list(RUNS)
+        with ThreadPoolExecutor(args.jobs) as pool:
+            list(pool.map(lambda n: run(n, args.rerun), names))
+        return 0
+    if args.store:
+        store(list(RUNS))
+        return 0
+    m = measure()
+    write_front(m)
+    md = write_part("front_healthy", report(m))
+    figure(m)
+    log.info("\n%s", md.read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
