@@ -159,7 +159,6 @@ MAX_LINES = 400
 #: modules allowed over MAX_LINES for now, with why (issue 21: split them when their owners are done)
 LONG_MODULES = {
     "src/colontwin/geometry.py": "the layered-mesh work changes it this session",
-    "src/colontwin/ep/solver.py": "the EP time-scheme work changes it this session",
 }
 
 
