@@ -145,6 +145,34 @@ def report(preset: str, runs: dict[tuple[str, float], dict], t_end: float) -> tu
     return "\n".join(lines) + "\n", numbers
 
 
+def scheme_cost(presets: list[str], n_steps: int = 100, repeats: int = 3) -> str:
+    """Wall time per EP step of both schemes at dt = 0.1 s, interleaved (paper, strang, paper, ...) on each preset
+    so that the ratio is measured under the same load; the median of ``repeats`` pairs."""
+    from colontwin.ep import EPSolver
+    from colontwin.geometry import build_preset
+
+    lines = ["## Cost per step of the two schemes (`benchmarks/ep_dt.py --cost`)", "",
+             f"{machine()}. dt = 0.1 s, {n_steps} steps after 5 s, schemes interleaved {repeats} times on the same "
+             "mesh (the ratio is measured under the same load); median per preset.", "",
+             "| mesh | nodes | paper ms / step | strang ms / step | strang / paper |", "|---|---|---|---|---|"]
+    for preset in presets:
+        geo = build_preset(preset)
+        times = {"paper": [], "strang": []}
+        for _ in range(repeats):
+            for scheme in times:
+                s = EPSolver.from_geometry(geo, {"scheme": scheme})
+                s.advance(5.0)
+                t0 = time.perf_counter()
+                s.advance(s.t + n_steps * s.dt)
+                times[scheme].append((time.perf_counter() - t0) / n_steps)
+                n = s.n_nodes
+                s.close()
+        ratios = [b / a for a, b in zip(times["paper"], times["strang"])]
+        lines.append(f"| {preset} | {n} | {1e3 * np.median(times['paper']):.2f} | "
+                     f"{1e3 * np.median(times['strang']):.2f} | {np.median(ratios):.2f} |")
+    return "\n".join(lines) + "\n"
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--preset", default="quick")
@@ -152,8 +180,14 @@ def main() -> int:
     ap.add_argument("--paper-dts", default="0.1,0.05,0.025,0.0125", help="dt values of the 'paper' scheme")
     ap.add_argument("--t-end", type=float, default=60.0)
     ap.add_argument("--rerun", action="store_true")
+    ap.add_argument("--cost", nargs="*", help="measure the schemes' cost per step on these presets instead")
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO, format="[ep_dt] %(message)s")
+    if args.cost is not None:
+        text = scheme_cost(args.cost or ["quick", "default", "fine"])
+        write_section("ep_scheme_cost", text)
+        log.info("\n%s", text)
+        return 0
     plan = [("strang", float(x)) for x in args.dts.split(",")] + [("paper", float(x)) for x in args.paper_dts.split(",")]
     runs = {(sch, dt): run_ep(args.preset, sch, dt, args.t_end, args.rerun) for sch, dt in plan}
     text, numbers = report(args.preset, runs, args.t_end)
