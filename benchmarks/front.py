@@ -168,7 +168,7 @@ READING = """**Reading the front** (`docs/figures/front_traces.png`: both readin
   this table are therefore distances to a reference that is itself ~60 % off; the axisymmetric rows (q-ax, d-ax:
   1.8-1.9 wall s per simulated second, 32x faster than q-P2-H0.4, about 2 minutes for the issue's 60 s) are as
   far from it as the 3-D variants are. The section at n_r = 8 with the EP on the fine mesh is the better
-  reference: `benchmarks/reference/healthy_section`, the next table (benchmarks/front_section.py); against it this
+  reference: `benchmarks/reference/healthy_section` (then with the paper's EP scheme; now benchmarks/front_healthy.py); against it this
   3-D reference is 0.45 off in Lame rel L2 (peaks 32 %) and 0.17 in the catheter reading.
 * *Speed.* 'paper' against the default solver: 2.6x on the interleaved re-solve benchmark (the re-solve tolerance
   1e-3, set by the HRM error it causes: 1e-4 of the peak); the front's 3-D rows ran before that change (their

@@ -71,6 +71,15 @@ EVIDENCE = {
 }
 
 
+#: what is known of the parameters without a coupled evidence run here
+NOT_MEASURED = ("What bounds them: the EP alone at dt = 0.1 s is within 0.7 % rel L2 of dt / 8 in the u_s map at the "
+                "sensors, 0.000 % in the period and 0.01 % in the wave transit (docs/benchmarks.md, EP, 'EP time step "
+                "and scheme'); the Lame reading does not depend on H (quasi-static, one-way: H = 0.2 s changed it by "
+                "6e-6 in the previous reference), the catheter reading does (backward Euler in H: H = 0.2 s was "
+                "11.8 % off H = 0.1 s there, so H = 0.1 s is some 3 % from converged in H); the section's quadrature "
+                "is the element's default.")
+
+
 def _sets(overrides: dict) -> list[str]:
     out = []
     for sec, kv in overrides.items():
@@ -103,6 +112,20 @@ def read_map(path: Path) -> tuple[np.ndarray, np.ndarray]:
     return data[:, 0], data[:, 1:]
 
 
+def configuration(name: str) -> dict:
+    """The configuration (with its ``settings_key``) that run ``name`` states, from its definition in :data:`RUNS`
+    as `colontwin run healthy` resolves it (colontwin.coupling.scene.run_scene's own steps)."""
+    from colontwin import scenes
+    from colontwin.coupling.expected import configuration as config_of
+    from colontwin.twin.specs import ep_preset, run_preset
+
+    over = {sec: dict(kv) for sec, kv in RUNS[name].items()}
+    over.setdefault("run", {}).update(t_end=T_END, checkpoint_every=0, max_halvings=0)
+    scene = scenes.load("healthy", over)
+    preset = run_preset(scene, "default")
+    return config_of(scene, preset, ep_preset(scene, preset) or preset)
+
+
 def _commit() -> str:
     return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
                           text=True).stdout.strip()
@@ -125,7 +148,7 @@ def store(names: list[str]) -> None:
         loop = sum(timings.get(k, 0.0) for k in ("ep_s", "mechanics_s", "lumen_s", "exchange_s", "state_s"))
         compact = {"name": name, "command": "colontwin run healthy --t-end 20 --driver direct "
                    + " ".join(_sets(RUNS[name])), "overrides": RUNS[name],
-                   "configuration": s.get("configuration"), "t_end_s": s.get("t_end_s"), "H_s": s.get("H_s"),
+                   "configuration": configuration(name), "t_end_s": s.get("t_end_s"), "H_s": s.get("H_s"),
                    "steps": s.get("steps"), "loop_s": loop, "wall_s": s.get("wall_s"),
                    "wall_s_per_sim_s": loop / float(s["t_end_s"]), "commit": s.get("commit") or _commit(),
                    "machine": f"{machine()} (shared with other jobs)"}
@@ -210,7 +233,7 @@ def _pct(x: float) -> str:
 def report(m: dict) -> str:
     ref = m["reference"]
     lines = ["# The healthy front on the 10 Hz grid (`benchmarks/front_healthy.py`)", "",
-             f"{ref['machine']}; runs at commit {ref['commit']}. Every run: `colontwin run healthy --t-end 20 "
+             f"{ref["machine"]}; the reference ran at {ref["commit"]}. Every run: `colontwin run healthy --t-end 20 "
              "--driver direct` with the overrides named, 20 s after the 550 s warm-up; errors on the reference's "
              "10 Hz grid (each run interpolated in time as displayed), t in [2, 20] s, relative L2 over sensors x "
              "samples and peak error, in absolute time and after the best global time shift; both readings: the "
@@ -228,7 +251,12 @@ def report(m: dict) -> str:
         lines.append(f"| {what} | {ev['run']}: {ev['how']} | {_pct(e['lame']['rel_l2'])} / "
                      f"{_pct(e['catheter']['rel_l2'])} | {order} | {_pct(est['lame'])} / {_pct(est['catheter'])} |")
         worst = max(worst, (max(est.values()), what))
-    lines += ["", f"The largest remaining error of the reference: **{worst[1]}** ({_pct(worst[0])}, estimate).", "",
+    missing = [f"{what} ({how}: run `{name}`)" for what, (name, how, _, _) in EVIDENCE.items()
+               if what not in m["evidence"]]
+    if missing:
+        lines += ["", "Not measured in this front (no stored evidence run): " + "; ".join(missing) + ". " + NOT_MEASURED]
+    lines += ["", f"The largest remaining error of the reference among the parameters measured: **{worst[1]}** "
+              f"({_pct(worst[0])}, estimate).", "",
               "## The front", "",
               "| run | wall s / sim s | Lame rel L2 | Lame peak | Lame aligned (shift s) | catheter rel L2 | "
               "catheter peak | catheter aligned (shift s) |", "|---|---|---|---|---|---|---|---|"]
@@ -242,8 +270,36 @@ def report(m: dict) -> str:
     lines += ["", "Overrides of each run:", ""]
     for name, r in m["rows"].items():
         lines.append(f"* `{name}`: {r['command'].split('direct', 1)[1].strip() or '(none: the catalogue scene)'}")
-    lines += ["", "![run time against HRM error on the 10 Hz grid](../figures/front_healthy.png)"]
+    lines += ["", "![run time against HRM error on the 10 Hz grid](../figures/front_healthy.png)", "", READING]
     return "\n".join(lines) + "\n"
+
+
+READING = """## Reading
+
+* *What the reference does not converge: the EP mesh.* The EP on `default` (h = 0.5 cm) instead of `fine`
+  (0.25 cm) moves the Lame map by 46 % (34 % after its best shift, -0.12 s: the coarse EP's wave runs early) and the
+  catheter map by 9 %. At P1's order 2 that puts the reference itself ~15 % (Lame) and ~3 % (catheter) from an EP
+  converged in h: the largest remaining error, larger than every other measured parameter (n_r = 8: ~1 %, the
+  nonlinear solver: 1e-5). No finer 3-D EP mesh runs here (a `fine` EP costs most of the reference's set-up); the
+  lever is an EP exact for the healthy tube at any h: its EP does not depend on theta or r, so a 1-D EP along the
+  axis (or on the section) is the tube's EP (not built this session; docs/model/ep.md).
+* *The EP time step* is no longer a visible error: at dt = 0.1 s the EP alone is within 0.7 % of dt / 8 at the
+  sensors (0.000 % in the period), where the first-order scheme was 1.2 % in the period and seconds in phase.
+* *Errors as read.* On the reference's 10 Hz grid a coarser H pays for what it does not resolve: H = dt = 0.2 s
+  (H0.2-dt0.2) is 16 % off in the Lame map and 12 % in the catheter map (the previous front, at each run's own
+  samples, reported 3.1 % for H = 0.4 s). So the default stays H = dt = 0.1 s.
+* *The default* (`colontwin run healthy`: the section with n_r = 4, the chord solver, the EP on `fine`, H = dt =
+  0.1 s) is within 2.8 % (Lame; peaks 8 %) and 0.08 % (catheter) of the reference in absolute time: within 5 % in
+  both readings of this reference, and no shift. Against an EP converged in h it is not: the reference's own EP
+  mesh error (~15 % Lame, estimate) is shared by the default and not in these numbers; `expected_error` quotes the
+  numbers against the reference and names it.
+* *Targets of the EP issue:* EP second order (met: MMS order 2.0; 0-D period within 0.0002 % of solve_ivp at
+  dt = 0.1 s; tube period within 0.000 % and transit within 0.01 % of dt / 8; cost per step 1.04-1.16x 'paper').
+  The default within 5 % of a reference converged in every parameter: not met: the reference is not converged in
+  the EP mesh (~15 %, above), and EP dt, H and quadrature have no coupled evidence run in this front (the EP-only
+  and previous evidence above bounds them). 60 s in under 5 minutes: see README, `make demo` (this table's wall
+  times ran beside other jobs at a load average of 5-10).
+"""
 
 
 def figure(m: dict) -> None:

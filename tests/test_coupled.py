@@ -45,8 +45,9 @@ def test_master_matches_direct_loop(fmus, tmp_path):
     summary = json.loads((tmp_path / "master" / "summary.json").read_text())
     assert {"ep_s", "mechanics_s", "exchange_s", "io_s"} <= set(summary["timings"])
     assert summary["steps"]["ep_steps"] == 12
-    # P1P1 at H = 0.4 s on quick is on the stored front: the run quotes its measured error
-    assert summary["expected_error"]["variant"] == "q-P1-H0.4" and summary["expected_error"]["lame_rel_l2"] > 0
+    # P1P1 at H = 0.4 s on quick is not on the stored front (its rows are the healthy section's): the run says so
+    e = summary["expected_error"]
+    assert e["variant"] is None and "not measured for this configuration" in e["note"] and "P1P1" in e["note"]
     assert (tmp_path / "master" / "hrm.png").stat().st_size > 10_000
     assert (tmp_path / "master" / "fields" / "displacement.bp").is_dir()  # asked for: ParaView fields
 

@@ -1,51 +1,52 @@
-"""The expected HRM error a run states (colontwin.coupling.expected): looked up in the stored front."""
+"""The expected HRM error a run states (colontwin.coupling.expected): the stored front's row with the run's settings.
+
+A row matches a run only when every setting that changes the maps is the same (``settings_key``): the EP scheme,
+its step, H, the section's cells, a physics parameter, the meshes; not the window's length or the bookkeeping.
+"""
 
 from __future__ import annotations
 
-import json
-
 from colontwin import scenes
-from colontwin.coupling.expected import FRONT, configuration, expected_error, load_front
+from colontwin.coupling.expected import configuration, expected_error, load_front, settings_key
+from colontwin.twin.specs import run_preset
 
 
-def test_stored_front_holds_the_catalogue_runs():
-    """The stored front has the healthy scene's default configurations (the catalogue's, `make demo`'s) and
-    was measured against the section reference."""
+def _config(scene, preset="default"):
+    return configuration(scene, run_preset(scene, preset))
+
+
+def test_the_catalogue_healthy_run_is_on_the_front():
     front = load_front()
-    assert front is not None and front["scene"] == "healthy"
+    assert front is not None and front["scene"] == "healthy" and "10 Hz" in front["grid"]
     assert "benchmarks/reference/healthy_section" in front["reference"]
-    from colontwin.twin.specs import run_preset
-
-    healthy = scenes.load("healthy", {"ep": {"scheme": "paper"}})  # the scheme the stored front was measured with
+    healthy = scenes.load("healthy", {"run": {"t_end": 20.0, "checkpoint_every": 0}})  # window and bookkeeping
     for preset in ("quick", "default"):  # `colontwin run healthy [--quick]`: the section on the EP's fine mesh
-        e = expected_error(configuration(healthy, run_preset(healthy, preset)), front=front)
-        assert e["variant"] == "f-ax-H0.1-chord", e
-    # the EP scheme changes the maps: a run with another scheme than the front's is not measured
-    strang = scenes.load("healthy", {"ep": {"scheme": "strang"}})
-    e = expected_error(configuration(strang, run_preset(strang, "default")), front=front)
-    assert e["variant"] is None and "ep_scheme = strang" in e["note"]
-    for r in front["rows"]:
-        assert 0.0 <= r["lame_rel_l2"] < 10 and 0.0 <= r["catheter_rel_l2"] < 10 and r["wall_s_per_sim_s"] > 0
+        e = expected_error(_config(healthy, preset), front=front)
+        assert e["variant"] == "default", e
+        assert {"lame_rel_l2", "catheter_rel_l2", "lame_rel_l2_aligned", "catheter_shift"} <= set(e)
 
 
-def test_lookup_matches_the_whole_configuration():
-    front = json.loads(FRONT.read_text())
-    row = next(r for r in front["rows"] if r.get("model", "full") == "full" and r["preset"] == "quick"
-               and r.get("ep_preset", "quick") == "quick" and r["element"] == "P2P1" and r["H"] == 0.4)
-    run = {"preset": "quick", "element": "P2P1", "H": 0.4}
-    e = expected_error(run, "healthy", front)
-    assert e["variant"] == row["name"] and e["lame_rel_l2"] == row["lame_rel_l2"] and "note" not in e
-    other = expected_error(run, "stiff_patch", front)
-    assert other["variant"] == row["name"] and "healthy" in other["note"]
-    miss = expected_error({**run, "H": 0.3}, "healthy", front)
-    assert miss["variant"] is None and "H = 0.3" in miss["note"]
-    # model, the section's cells and the EP step tell rows apart too
-    ax = {"preset": "fine", "element": "P2P1", "H": 0.4, "model": "axisymmetric", "section_cells": 4}
-    assert expected_error(ax, front=front)["variant"] == "f-ax-H0.4"
-    assert expected_error({**ax, "section_cells": 5}, front=front)["variant"] is None
-    assert expected_error({**ax, "ep_dt": 0.05}, front=front)["variant"] is None
-    assert expected_error({**ax, "solver": "paper"}, front=front)["variant"] is None
-    assert expected_error(run, front={"rows": [], "scene": "healthy", "reference": ""})["variant"] is None
+def test_every_setting_that_changes_the_maps_tells_rows_apart():
+    front = load_front()
+    base = {"run": {"t_end": 20.0}}
+    for change in ({"ep": {"scheme": "paper"}}, {"ep": {"dt": 0.05}}, {"run": {"H": 0.2, "t_end": 20.0}},
+                   {"mechanics": {"section_cells": 6}}, {"mechanics": {"mu": 2.6}}, {"lumen": {"viscosity": 2.0}},
+                   {"mechanics": {"quadrature_degree": 5}}, {"run": {"warmup": 500.0, "t_end": 20.0}}):
+        scene = scenes.load("healthy", {**base, **change})
+        e = expected_error(_config(scene), front=front)
+        assert e["variant"] is None and "not measured for this configuration" in e["note"], (change, e)
+    # the EP's mesh too
+    scene = scenes.load("healthy", {**base, "ep": {"mesh_preset": "quick"}})
+    assert settings_key(scene, "quick") != settings_key(scenes.load("healthy"), "fine")
+
+
+def test_headline_lookup_and_no_front():
+    front = load_front()
+    row = next(r for r in front["rows"] if r["name"] == "default")
+    keys = {k: row[k] for k in ("preset", "ep_preset", "element", "model", "section_cells", "H", "ep_dt",
+                                "ep_scheme", "solver")}
+    assert expected_error(keys, front=front)["variant"] in {r["name"] for r in front["rows"]}
+    assert expected_error(keys, front={"rows": [], "scene": "healthy", "reference": ""})["variant"] is None
 
 
 def test_configuration_of_a_scene():
@@ -53,5 +54,6 @@ def test_configuration_of_a_scene():
     assert c["ep_preset"] == "quick" and c["model"] == "full" and c["section_cells"] is None
     c = configuration(scenes.load("healthy", {"mechanics": {"model": "axisymmetric", "section_cells": 6}}), "quick",
                       "fine")
-    assert (c["ep_preset"], c["model"], c["section_cells"], c["ep_dt"]) == ("fine", "axisymmetric", 6, 0.1)
-    assert c["solver"] == "chord"  # the catalogue's healthy
+    assert (c["ep_preset"], c["model"], c["section_cells"], c["ep_dt"], c["ep_scheme"]) == \
+        ("fine", "axisymmetric", 6, 0.1, "strang")
+    assert c["solver"] == "chord" and len(c["settings_key"]) == 16  # the catalogue's healthy

@@ -188,8 +188,8 @@ def test_scene_model_axisymmetric_in_process(tmp_path):
     assert summary["status"] == "completed", summary
     r = np.loadtxt(tmp_path / "ax" / "radii.csv", delimiter=",", skiprows=1, ndmin=2)[-1, 1:37]  # r_inner_1..36
     assert np.abs(r - analytic.thick_wall_inner_radius(P0, RI, RO)).max() < 1e-4
-    summary = json.loads((tmp_path / "ax" / "summary.json").read_text())  # the section on quick: on the front
-    assert summary["configuration"]["model"] == "axisymmetric" and summary["expected_error"]["variant"] == "q-ax-H0.4"
+    summary = json.loads((tmp_path / "ax" / "summary.json").read_text())  # the section on quick, p0: not measured
+    assert summary["configuration"]["model"] == "axisymmetric" and summary["expected_error"]["variant"] is None
     with pytest.raises(SceneError, match="runs on one rank: set run.fmu_ranks = 1"):
         scenes.load("healthy_3d", {"mechanics": {"model": "axisymmetric"}, "run": {"fmu_ranks": 2}})
     from colontwin import cli

@@ -1,28 +1,62 @@
 """The HRM error a run can expect, looked up in the last measured work-precision front
-(``benchmarks/front_section.py``).
+(``benchmarks/front_healthy.py``).
 
-The front runs the healthy scene on several configurations (preset, the EP's mesh and step, mechanics model and
-element and solver, communication step H) and measures each against the converged-as-far-as-it-goes reference
-(``benchmarks/reference/healthy_section``); it stores the compact table next to this module (``front.json``). A run
-states the errors of the front's variant with its configuration in ``summary.json`` (``expected_error``), or that
-its configuration is not on the front. Errors of another scene are the healthy scene's (said so in
-``measured_on``): the front measures one scene.
+The front runs the healthy scene on several configurations and measures each against the reference
+(``benchmarks/reference/healthy_section``) on the reference's 10 Hz grid (:mod:`colontwin.manometry.map_error`); it
+stores the compact table next to this module (``front.json``). A row matches a run only when every setting that
+changes the maps is the same: :func:`settings_key`, a digest of the resolved scene (every section, H, the warm-up)
+and the meshes the EP and the mechanics run on; only what merely sets the window or the bookkeeping (t_end,
+checkpoints, ranks, halvings, the description) is left out. A run states the errors of the matching row in
+``summary.json`` (``expected_error``), or "not measured for this configuration". Errors of another scene are the
+healthy scene's when its maps-relevant settings are (said so in ``measured_on``).
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from pathlib import Path
 from typing import Any, Mapping
 
-#: The compact front table written by ``benchmarks/front_section.py`` (one row per variant).
+#: The compact front table written by ``benchmarks/front_healthy.py`` (one row per variant).
 FRONT = Path(__file__).with_name("front.json")
 
 #: What a run's configuration and a front row must agree on, and the value a row without the key has (rows measured
 #: before the EP had a choice of scheme were measured with 'paper').
 KEYS = {"preset": None, "ep_preset": None, "element": "P2P1", "model": "full", "section_cells": None, "H": None,
         "ep_dt": 0.1, "ep_scheme": "paper", "solver": "default"}
+
+
+#: scene settings that do not change the maps of the window a front compares (bookkeeping, the window's length)
+#: (the EP's mesh is in the key as the resolved ``meshes``, not as the scene's ``mesh_preset`` spelling)
+NOT_IN_KEY = {"run": ("t_end", "checkpoint_every", "fmu_ranks", "max_halvings", "mode"), "ep": ("mesh_preset",)}
+
+
+def settings_key(scene, preset: str, ep_preset: str | None = None) -> str:
+    """Digest (16 hex) of every setting of ``scene`` that changes the maps, with the mechanics mesh ``preset`` and
+    the EP's ``ep_preset`` (default the same): what a front row and a run must share for the row's errors to be the
+    run's. The scene's name is not in it: the healthy and healthy_3d scenes with the same settings are one
+    configuration."""
+    from colontwin.scenes import STUDIES
+
+    data = {}
+    for name, section in sorted(scene.sections.items()):
+        if name in STUDIES:  # the study scenes' own settings: no coupled map reads them
+            continue
+        values = dict(section.as_dict())
+        for k in NOT_IN_KEY.get(name, ()):
+            values.pop(k, None)
+        data[name] = values
+    data["meshes"] = {"mechanics": preset, "ep": preset if ep_preset is None else ep_preset}
+    text = json.dumps(data, sort_keys=True, default=repr)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+#: the error numbers a row carries (relative L2 and peak error of each reading; on the 10 Hz grid, in absolute time
+#: and after the best global shift)
+ERROR_KEYS = ("lame_rel_l2", "lame_peak", "lame_rel_l2_aligned", "lame_shift", "catheter_rel_l2", "catheter_peak",
+              "catheter_rel_l2_aligned", "catheter_shift")
 
 
 def load_front(path: Path = FRONT) -> dict[str, Any] | None:
@@ -36,7 +70,8 @@ def configuration(scene, preset: str, ep_preset: str | None = None) -> dict[str,
     m = scene.mechanics.as_dict()
     return {"preset": preset, "ep_preset": preset if ep_preset is None else ep_preset, "element": m["element"],
             "model": m["model"], "section_cells": int(m["section_cells"]) if m["model"] == "axisymmetric" else None,
-            "H": float(scene.run.H), "ep_dt": float(scene.ep.dt), "ep_scheme": scene.ep.scheme, "solver": m["solver"]}
+            "H": float(scene.run.H), "ep_dt": float(scene.ep.dt), "ep_scheme": scene.ep.scheme, "solver": m["solver"],
+            "settings_key": settings_key(scene, preset, ep_preset)}
 
 
 def _value(row: Mapping[str, Any], key: str) -> Any:
@@ -58,16 +93,21 @@ def expected_error(config: Mapping[str, Any], scene: str = "healthy",
     variant of the front matches (then ``note`` says which configuration is unmeasured)."""
     front = load_front() if front is None else front
     if front is None:
-        return {"variant": None, "note": "no front stored (benchmarks/front_section.py writes it)"}
-    config = {**{k: v for k, v in KEYS.items() if v is not None}, **dict(config)}
-    config.setdefault("ep_preset", config.get("preset"))
-    for row in front["rows"]:
-        if all(_same(_value(row, k), config.get(k)) for k in KEYS):
-            out = {"variant": row["name"], **{k: row[k] for k in
-                                              ("lame_rel_l2", "lame_peak", "catheter_rel_l2", "catheter_peak")},
-                   "against": front["reference"], "measured_on": front["scene"]}
-            if scene != front["scene"]:
-                out["note"] = f"measured on the {front['scene']} scene, not on {scene}"
-            return out
+        return {"variant": None, "note": "no front stored (benchmarks/front_healthy.py writes it)"}
+    config = dict(config)
+    if "settings_key" in config:  # a run's whole configuration: the row with its settings, or none
+        rows = [r for r in front["rows"] if r.get("settings_key") == config["settings_key"]]
+    else:  # a configuration given by its headline keys (KEYS) only
+        config = {**{k: v for k, v in KEYS.items() if v is not None}, **config}
+        config.setdefault("ep_preset", config.get("preset"))
+        rows = [r for r in front["rows"] if all(_same(_value(r, k), config.get(k)) for k in KEYS)]
+    if rows:
+        row = rows[0]
+        out = {"variant": row["name"], **{k: row[k] for k in ERROR_KEYS if k in row},
+               "against": front["reference"], "measured_on": front["scene"],
+               "grid": front.get("grid", "the variant's own samples")}
+        if scene != front["scene"]:
+            out["note"] = f"measured on the {front['scene']} scene, not on {scene}"
+        return out
     shown = ", ".join(f"{k} = {config.get(k)}" for k in KEYS if config.get(k) is not None)
-    return {"variant": None, "note": f"no front variant with {shown}: unmeasured (docs/benchmarks.md, the front)"}
+    return {"variant": None, "note": f"not measured for this configuration ({shown}; docs/benchmarks.md, the front)"}
