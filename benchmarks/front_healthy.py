@@ -286,8 +286,8 @@ READING = """## Reading
 * *The EP time step* is no longer a visible error: at dt = 0.1 s the EP alone is within 0.7 % of dt / 8 at the
   sensors (0.000 % in the period), where the first-order scheme was 1.2 % in the period and seconds in phase.
 * *Errors as read.* On the reference's 10 Hz grid a coarser H pays for what it does not resolve: H = dt = 0.2 s
-  (H0.2-dt0.2) is 16 % off in the Lame map and 12 % in the catheter map (the previous front, at each run's own
-  samples, reported 3.1 % for H = 0.4 s). So the default stays H = dt = 0.1 s.
+  (H0.2-dt0.2) is 16 % off in the Lame map and 12 % in the catheter map, H = 0.4 s (H0.4-dt0.2) 28 % and 26 % (the
+  previous front, at each run's own samples, reported 3.1 % for H = 0.4 s). So the default stays H = dt = 0.1 s.
 * *The default* (`colontwin run healthy`: the section with n_r = 4, the chord solver, the EP on `fine`, H = dt =
   0.1 s) is within 2.8 % (Lame; peaks 8 %) and 0.08 % (catheter) of the reference in absolute time: within 5 % in
   both readings of this reference, and no shift. Against an EP converged in h it is not: the reference's own EP
