@@ -185,7 +185,15 @@ class WorkerGroup:
         try:
             text = self.log_path.read_bytes()[-n:].decode(errors="replace").strip()
         except OSError:
-            return "(no output)"
+            text = ""
+        # what a rank that aborted the group wrote itself (colontwin.fmi.worker._note), if the log lacks it
+        for path in sorted(self.workdir.glob("worker-rank*.err")):
+            try:
+                note = path.read_text(errors="replace").strip()
+            except OSError:
+                continue
+            if note and note not in text:
+                text = f"{text}\n{note}".strip()
         return text.replace("\n", " | ") or "(no output)"
 
     @property

@@ -64,6 +64,18 @@ def _error(exc: BaseException, rank: int) -> dict:
             "traceback": "".join(traceback.format_exception(exc)[-6:])}
 
 
+
+def _note(rank: int, message: str) -> None:
+    """Write ``message`` to ``worker-rank<rank>.err`` in the group's folder (the workers' working directory), synced:
+    an abort can cut mpiexec's forwarding of the last stderr lines, the host reads these files as well."""
+    try:
+        with open(f"worker-rank{rank}.err", "a") as f:
+            f.write(f"colontwin worker: {message}\n")
+            f.flush()
+            os.fsync(f.fileno())
+    except OSError:
+        pass
+
 class Worker:
     """One rank's loop; see the module docstring."""
 
@@ -137,6 +149,7 @@ class Worker:
             message = (f"rank {self.rank} failed alone in {command!r} ({error['type']}: {error['message']}); "
                        f"the other ranks did not finish within {GRACE:g} s: aborting the worker group")
             print(f"colontwin worker: {message}\n{error['traceback']}", file=sys.stderr, flush=True)
+            _note(self.rank, message)
             if self.conn is not None:
                 try:
                     self.conn.send(("error", {**error, "fatal": message}))
