@@ -93,8 +93,9 @@ def on_grid(run: dict, t: np.ndarray) -> dict:
     """The run's u_s linearly interpolated in time onto the grid ``t`` (s), as a map at 10 Hz would display it."""
     if run["t"].shape == t.shape and np.allclose(run["t"], t):
         return run
-    u = np.column_stack([np.interp(t, run["t"], run["u_s"][:, j]) for j in range(run["u_s"].shape[1])])
-    return {**run, "t": t, "u_s": u}
+    from colontwin.manometry.map_error import on_grid as interpolate
+
+    return {**run, "t": t, "u_s": interpolate(run["t"], run["u_s"], t)}
 
 
 def report(preset: str, runs: dict[tuple[str, float], dict], t_end: float) -> tuple[str, dict]:

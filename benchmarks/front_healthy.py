@@ -31,9 +31,8 @@ import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from front_measures import read_map  # noqa: E402
 from report import figure_path, machine, write_part  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -106,12 +105,6 @@ def run(name: str, rerun: bool = False) -> Path:
 
 
 # --- stored outputs -------------------------------------------------------------------------------------------
-def read_map(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    """(t, p) of an hrm CSV (s, kPa; one column per sensor)."""
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    return data[:, 0], data[:, 1:]
-
-
 def configuration(name: str) -> dict:
     """The configuration (with its ``settings_key``) that run ``name`` states, from its definition in :data:`RUNS`
     as `colontwin run healthy` resolves it (colontwin.coupling.scene.run_scene's own steps)."""
