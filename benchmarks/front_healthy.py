@@ -44,39 +44,51 @@ DEFAULT = "default"  # `colontwin run healthy`: the catalogue's configuration
 log = logging.getLogger("front_healthy")
 
 #: name -> the overrides of `colontwin run healthy` (section -> key -> value); H in run.H
-_REF = {"mechanics": {"section_cells": 8, "solver": "default"}}
+_REF = {"mechanics": {"section_cells": 8, "solver": "chord", "quadrature_degree": 4},
+        "ep": {"axial_cells": 6400, "dt": 0.0125}, "run": {"H": 0.025}}
+
+
+def _with(section: str, **kv) -> dict:
+    """The reference's overrides with ``kv`` changed in ``section``."""
+    out = {k: dict(v) for k, v in _REF.items()}
+    out.setdefault(section, {}).update(kv)
+    return out
+
+
 RUNS: dict[str, dict] = {
     "ref": _REF,
-    "ev-dt": {**_REF, "ep": {"dt": 0.05}},
-    "ev-H": {**_REF, "ep": {"dt": 0.05}, "run": {"H": 0.05}},
-    "ev-ep": {**_REF, "ep": {"mesh_preset": "default"}},
-    "ev-q": {"mechanics": {**_REF["mechanics"], "quadrature_degree": 4}},
-    "ev-nr": {"mechanics": {"section_cells": 4, "solver": "default"}},
+    "ev-dt": _with("ep", dt=0.00625),
+    "ev-ep": _with("ep", axial_cells=3200),
+    "ev-nr": _with("mechanics", section_cells=4),
+    "ev-H": _with("run", H=0.05),
+    "ev-q": _with("mechanics", quadrature_degree=6),
+    "ev-tol": _with("mechanics", solver="paper"),
+    "ev-np": _with("lumen", n_profile=200),
     DEFAULT: {},
-    "H0.2-dt0.2": {"ep": {"dt": 0.2}, "run": {"H": 0.2}},
-    "H0.4-dt0.2": {"ep": {"dt": 0.2}, "run": {"H": 0.4}},
-    "epd": {"ep": {"mesh_preset": "default"}},
-    "paper-ep": {"ep": {"scheme": "paper"}},
+    "H0.2": {"run": {"H": 0.2}},
+    "H0.05": {"run": {"H": 0.05}},
+    "nr8": {"mechanics": {"section_cells": 8}},
+    "q4": {"mechanics": {"quadrature_degree": 4}},
+    "ax800-dt0.1": {"ep": {"axial_cells": 800, "dt": 0.1}},
+    "paper-ep": {"ep": {"scheme": "paper", "dt": 0.1}},
+    "fine3d": {"ep": {"mesh_preset": "fine", "dt": 0.1}},
+    "epd": {"ep": {"mesh_preset": "default", "dt": 0.1}},
 }
 #: parameter -> (evidence run, how it differs from the reference, the parameter's order, finer or coarser)
 EVIDENCE = {
-    "EP time step": ("ev-dt", "EP dt = 0.05 s (reference 0.1 s)", 2, "finer"),
-    "communication step H": ("ev-H", "H = dt = 0.05 s (against ev-dt: H = 0.1 s, dt = 0.05 s)", 1, "finer"),
-    "EP mesh": ("ev-ep", "EP on `default` (h = 0.5 cm; reference `fine`, 0.25 cm)", 2, "coarser"),
+    "EP time step": ("ev-dt", "EP dt = 0.00625 s (reference 0.0125 s)", 2, "finer"),
+    "EP mesh": ("ev-ep", "axial EP on 3200 cells (reference 6400: h = 0.0078 cm)", 2, "coarser"),
+    "communication step H": ("ev-H", "H = 0.05 s (reference 0.025 s)", 1, "coarser"),
     "mechanics cells through the wall": ("ev-nr", "n_r = 4 (reference 8)", 2, "coarser"),
-    "quadrature": ("ev-q", "quadrature degree 4 (reference: the element's default, 3)", None, "finer"),
-    "nonlinear solver and its tolerance": ("ev-nr", "the default configuration's 'chord' against 'default' at "
-                                           "n_r = 4 (row `default` against ev-nr)", None, "other"),
+    "quadrature": ("ev-q", "quadrature degree 6 (reference 4)", None, "finer"),
+    "nonlinear solver and its tolerance": ("ev-tol", "'paper': full Newton to snes_rtol 1e-9 (reference 'chord', "
+                                           "||R|| < 1e-3)", None, "finer"),
+    "lumen stations": ("ev-np", "n_profile = 200 (reference 100)", 2, "finer"),
 }
 
 
 #: what is known of the parameters without a coupled evidence run here
-NOT_MEASURED = ("What bounds them: the EP alone at dt = 0.1 s is within 0.7 % rel L2 of dt / 8 in the u_s map at the "
-                "sensors, 0.000 % in the period and 0.01 % in the wave transit (docs/benchmarks.md, EP, 'EP time step "
-                "and scheme'); the Lame reading does not depend on H (quasi-static, one-way: H = 0.2 s changed it by "
-                "6e-6 in the previous reference), the catheter reading does (backward Euler in H: H = 0.2 s was "
-                "11.8 % off H = 0.1 s there, so H = 0.1 s is some 3 % from converged in H); the section's quadrature "
-                "is the element's default.")
+NOT_MEASURED = ("The EP alone bounds the EP's parameters: docs/benchmarks/ep.md, 'ep_axial' (order 2 in h and in dt).")
 
 
 def _sets(overrides: dict) -> list[str]:
@@ -175,14 +187,7 @@ def measure() -> dict:
     for what, (name, how, order, direction) in EVIDENCE.items():
         if name not in rows:
             continue
-        if what.startswith("communication step"):
-            e = errors_against("ev-H", "ev-dt") if "ev-dt" in rows else None
-        elif what.startswith("nonlinear solver"):
-            e = errors_against(DEFAULT, "ev-nr") if DEFAULT in rows else None
-        else:
-            e = rows[name]["errors"]
-        if e is None:
-            continue
+        e = rows[name]["errors"]
         est = {}
         for k, v in e.items():
             d = v["rel_l2"]

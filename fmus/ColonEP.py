@@ -5,7 +5,9 @@ Thin adapter, no physics. Interface (1-based flattened blocks, nodes in the mesh
 ``resources/colon.msh``):
 
 * input ``displacement[1..3N]`` (cm, x y z per node): read only with ``mechano_electric_feedback``;
-* outputs ``u_s[1..N]`` (SMC potential, -), ``u_s_sensor[1..36]``, ``u_i_sensor[1..36]`` (ring means at mid-wall);
+* outputs ``u_s[1..N]`` (SMC potential, -; built for the axial EP with the section mechanics: at the axial EP's
+  ``ep_axial_cells + 1`` nodes, ``colontwin.twin.axial``), ``u_s_sensor[1..36]``, ``u_i_sensor[1..36]`` (ring
+  means at mid-wall);
 * parameters: the EP group of ``colontwin.parameters`` (Table 1, eps_i(z), patch factors, dt, feedback switch),
   ``patch_enabled``, and ``warmup`` (s, EP-only entrainment from rest before t = 0; cached on disk);
 * constants: ``n_nodes``, ``length``, ``inner_radius``, ``wall_thickness``, ``patch_center_z``, ``sensor_z[1..36]``,
@@ -35,7 +37,11 @@ class ColonEP(ComponentSlave):
         self.register_parameters({"patch_enabled": PATCH["patch_enabled"]}, group="patch")
         self.register_parameters({"warmup": WARMUP}, group="init")
         self.register_ranks()
-        self.register_interface(ep_interface(self.baked.n_nodes))
+        #: the axial EP (scene [ep] mesh_preset = 'axial', colontwin.twin.axial): its cells, baked in at build time
+        self.axial_cells = int(self.config.get("ep_axial_cells") or 0)
+        self.u_s_axial = bool(self.config.get("u_s_axial", False))
+        n_u_s = self.axial_cells + 1 if self.u_s_axial else None
+        self.register_interface(ep_interface(self.baked.n_nodes, n_u_s))
 
     def component_factory(self):
         from colontwin.fmi.component import ComponentFactory
@@ -46,4 +52,4 @@ class ColonEP(ComponentSlave):
             "msh": str(self.baked.msh), "params": resolve("ep", self.parameter_values("ep")).as_dict(),
             "ep_msh": str(self.resource_path(ep_mesh)) if ep_mesh else None,
             "patch_enabled": self.param("patch_enabled"), "warmup": self.param("warmup"),
-            "sensor_z": self.baked.sensor_z})
+            "sensor_z": self.baked.sensor_z, "axial_cells": self.axial_cells or None, "u_s_axial": self.u_s_axial})

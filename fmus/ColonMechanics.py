@@ -4,7 +4,8 @@ an FMI 2.0 co-simulation FMU.
 Thin adapter, no physics. Interface (1-based flattened blocks, nodes in the mesh's input order = gmsh node order of
 ``resources/colon.msh``):
 
-* input ``u_s[1..N]`` (SMC potential at the nodes, -);
+* input ``u_s[1..N]`` (SMC potential at the nodes, -; built for the axial EP with the section mechanics: at the
+  axial EP's ``ep_axial_cells + 1`` nodes, ``colontwin.twin.axial``);
 * outputs ``displacement[1..3N]`` (cm, x y z per node), ``p_sensor[1..36]`` (kPa, Lame intraluminal pressure),
   ``r_inner[1..36]``, ``r_outer[1..36]`` (cm, deformed ring means), ``newton_iterations``, ``skipped`` (the solve
   was skipped: nothing active, rest state), and when built for a scene with a lumen ``r_profile[1..M]`` (cm,
@@ -47,7 +48,15 @@ class ColonMechanics(ComponentSlave):
         self.register_ranks()
         r_i = float(self.baked.meta["inner_radius"])
         rest = (r_i, r_i + float(self.baked.meta["wall_thickness"]))
-        self.register_interface(mechanics_interface(self.baked.n_nodes, self.baked.n_profile, self.lumen_load, rest))
+        #: u_s at the axial EP's nodes (built for the axial EP with the section mechanics, colontwin.twin.axial)
+        cells = int(self.config.get("ep_axial_cells") or 0) if self.config.get("u_s_axial") else 0
+        self.u_s_z = None
+        if cells:
+            from colontwin.twin.axial import axial_nodes
+
+            self.u_s_z = axial_nodes(float(self.baked.meta["length"]), cells)
+        self.register_interface(mechanics_interface(self.baked.n_nodes, self.baked.n_profile, self.lumen_load, rest,
+                                                    None if self.u_s_z is None else self.u_s_z.size))
 
     def component_factory(self):
         from colontwin.fmi.component import ComponentFactory
@@ -57,4 +66,4 @@ class ColonMechanics(ComponentSlave):
                   **resolve("patch", self.parameter_values("patch")).as_dict()}
         return ComponentFactory("colontwin.twin.baked", "mechanics_component", {
             "msh": str(self.baked.msh), "params": params, "sensor_z": self.baked.sensor_z,
-            "z_profile": self.baked.z_profile, "lumen_load": self.lumen_load})
+            "z_profile": self.baked.z_profile, "lumen_load": self.lumen_load, "u_s_z": self.u_s_z})

@@ -245,14 +245,18 @@ def test_subprocess_exit_status_and_one_line():
 
 
 def test_healthy_runs_the_fronts_default_on_the_eps_mesh(calls, capsys):
-    """`colontwin run healthy`, with or without --quick: the section mechanics with the EP on the fine mesh, the run's
-    3-D mesh the EP's (said in one line); `--set ep.mesh_preset=same` gives --quick back its meaning."""
-    for argv in (["run", "healthy"], ["run", "healthy", "--quick"]):
+    """`colontwin run healthy`: the section mechanics with the axial EP; the 3-D mesh (which only carries the fields)
+    is --preset's. With a 3-D EP mesh (`--set ep.mesh_preset=fine`) the run's 3-D mesh is the EP's (said in one
+    line); `--set ep.mesh_preset=same` runs the EP on --preset's mesh."""
+    for argv, preset in ((["run", "healthy"], "default"), (["run", "healthy", "--quick"], "quick")):
         assert cli.main(argv) == 0
         err = _err_lines(capsys)
-        assert calls[-1][1]["preset"] == "fine", argv
-        assert any("has no 3-D mesh of its own: the run's 3-D mesh is the EP's, ep.mesh_preset = 'fine'" in e
-                   for e in err), err
-        assert err[-1].startswith("colontwin: healthy: preset fine, driver fmpy, 60 s coupled (H = 0.1 s)")
+        assert calls[-1][1]["preset"] == preset, argv
+        assert err[-1].startswith(f"colontwin: healthy: preset {preset}, driver fmpy, 60 s coupled (H = 0.1 s)")
+    assert cli.main(["run", "healthy", "--quick", "--set", "ep.mesh_preset=fine"]) == 0
+    err = _err_lines(capsys)
+    assert calls[-1][1]["preset"] == "fine"
+    assert any("has no 3-D mesh of its own: the run's 3-D mesh is the EP's, ep.mesh_preset = 'fine'" in e
+               for e in err), err
     assert cli.main(["run", "healthy", "--quick", "--set", "ep.mesh_preset=same"]) == 0
     assert calls[-1][1]["preset"] == "quick"

@@ -20,7 +20,7 @@ def test_the_catalogue_healthy_run_is_on_the_front():
     assert front is not None and front["scene"] == "healthy" and "10 Hz" in front["grid"]
     assert "benchmarks/reference/healthy_section" in front["reference"]
     healthy = scenes.load("healthy", {"run": {"t_end": 20.0, "checkpoint_every": 0}})  # window and bookkeeping
-    for preset in ("quick", "default"):  # `colontwin run healthy [--quick]`: the section on the EP's fine mesh
+    for preset in ("quick", "default"):  # `colontwin run healthy [--quick]`: the section and the axial EP
         e = expected_error(_config(healthy, preset), front=front)
         assert e["variant"] == "default", e
         assert {"lame_rel_l2", "catheter_rel_l2", "lame_rel_l2_aligned", "catheter_shift"} <= set(e)
@@ -35,9 +35,11 @@ def test_every_setting_that_changes_the_maps_tells_rows_apart():
         scene = scenes.load("healthy", {**base, **change})
         e = expected_error(_config(scene), front=front)
         assert e["variant"] is None and "not measured for this configuration" in e["note"], (change, e)
-    # the EP's mesh too
+    # the EP's mesh too, and the axial EP's cells; with the axial EP the section's 3-D mesh (fields only) is not
     scene = scenes.load("healthy", {**base, "ep": {"mesh_preset": "quick"}})
     assert settings_key(scene, "quick") != settings_key(scenes.load("healthy"), "fine")
+    assert settings_key(scenes.load("healthy", {"ep": {"axial_cells": 800}}), "quick") != \
+        settings_key(scenes.load("healthy"), "quick") == settings_key(scenes.load("healthy"), "fine")
 
 
 def test_headline_lookup_and_no_front():
@@ -50,10 +52,11 @@ def test_headline_lookup_and_no_front():
 
 
 def test_configuration_of_a_scene():
-    c = configuration(scenes.load("healthy", {"mechanics": {"model": "full"}}), "quick")
+    c = configuration(scenes.load("healthy_3d"), "quick")
     assert c["ep_preset"] == "quick" and c["model"] == "full" and c["section_cells"] is None
+    assert configuration(scenes.load("healthy"), "quick")["ep_preset"] == "axial"
     c = configuration(scenes.load("healthy", {"mechanics": {"model": "axisymmetric", "section_cells": 6}}), "quick",
                       "fine")
     assert (c["ep_preset"], c["model"], c["section_cells"], c["ep_dt"], c["ep_scheme"]) == \
-        ("fine", "axisymmetric", 6, 0.1, "strang")
+        ("fine", "axisymmetric", 6, 0.025, "strang")
     assert c["solver"] == "chord" and len(c["settings_key"]) == 16  # the catalogue's healthy

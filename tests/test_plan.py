@@ -60,7 +60,8 @@ def test_the_plan_agrees_with_the_twins_decisions(name, overrides, preset):
 def test_the_plan_is_frozen_and_takes_the_command_lines_t_end():
     scene = scenes.load("healthy")
     plan = scenes.resolve_plan(scene, "quick", t_end=1.2)
-    assert plan.t_end == 1.2 and plan.preset == "fine" and plan.mechanics_model == "axisymmetric"
+    assert plan.t_end == 1.2 and plan.preset == "quick" and plan.mechanics_model == "axisymmetric"
+    assert plan.ep_preset == "axial"  # the axial EP: the 3-D mesh only carries the fields
     assert plan.components == ("ColonEP", "ColonMechanics", "ColonLumen") and plan.readings == ("catheter", "lame")
     with pytest.raises(dataclasses.FrozenInstanceError):
         plan.H = 0.2

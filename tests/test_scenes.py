@@ -133,23 +133,25 @@ def test_healthy_is_the_section_and_healthy_3d_the_same_tube_in_3d():
     from colontwin.twin.specs import ep_preset, run_preset
 
     h, h3 = scenes.load("healthy"), scenes.load("healthy_3d")
-    assert (h.mechanics.model, h.ep.mesh_preset, h.run.H) == ("axisymmetric", "fine", h.ep.dt)
+    assert (h.mechanics.model, h.ep.mesh_preset, h.run.H, h.ep.dt) == ("axisymmetric", "axial", 0.1, 0.025)
     assert (h3.mechanics.model, h3.ep.mesh_preset, h3.run.H) == ("full", "same", 0.4)
-    assert h.validate_run() == []  # H = dt with max_halvings = 0: no warning
+    assert h.validate_run() == []  # H = 4 dt with max_halvings = 0: no warning
     for name in ("ep", "mechanics", "patch", "lumen", "run"):
         a, b = h.section(name).as_dict(), h3.section(name).as_dict()
         differ = {k for k in a if a[k] != b[k]}
-        assert differ <= {"model", "solver", "mesh_preset", "H", "max_halvings"}, (name, differ)
+        assert differ <= {"model", "solver", "mesh_preset", "dt", "H", "max_halvings"}, (name, differ)
     assert h.geometry == h3.geometry
-    for preset in ("quick", "default", "fine"):  # the section has no 3-D mesh of its own: the EP's is the run's
-        assert run_preset(h, preset) == "fine" and ep_preset(h, run_preset(h, preset)) is None
+    for preset in ("quick", "default", "fine"):  # the axial EP: the 3-D mesh is --preset's (it carries the fields)
+        assert run_preset(h, preset) == preset and ep_preset(h, preset) == "axial"
         assert run_preset(h3, preset) == preset
+    fine = scenes.load("healthy", {"ep": {"mesh_preset": "fine"}})  # a 3-D EP mesh: the section's 3-D mesh is it
+    assert run_preset(fine, "quick") == "fine" and ep_preset(fine, "fine") is None
     assert run_preset(scenes.load("healthy", {"ep": {"mesh_preset": "same"}}), "quick") == "quick"
 
 
 def test_fmus_of_healthy_carry_the_eps_mesh(monkeypatch):
-    """build_fmus.py / ensure_fmus for the healthy scene on any preset bake the EP's mesh (fine), as `colontwin run`
-    runs it, and no second EP mesh (nothing to transfer)."""
+    """build_fmus.py / ensure_fmus for the healthy scene bake --preset's mesh (the axial EP needs none), as
+    `colontwin run` runs it; with a 3-D EP mesh the section's FMUs carry the EP's (fine) and no second one."""
     import colontwin.geometry
     from colontwin.twin.specs import colon_specs
 
@@ -167,6 +169,8 @@ def test_fmus_of_healthy_carry_the_eps_mesh(monkeypatch):
         with pytest.raises(Built):
             colon_specs("fmus", preset, scenes.load("healthy"))
     with pytest.raises(Built):
+        colon_specs("fmus", "quick", scenes.load("healthy", {"ep": {"mesh_preset": "fine"}}))
+    with pytest.raises(Built):
         colon_specs("fmus", "quick", scenes.load("healthy_3d"))
-    assert asked == ["fine", "fine", "quick"]
+    assert asked == ["quick", "default", "fine", "quick"]
 

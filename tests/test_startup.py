@@ -13,7 +13,7 @@ import pytest
 
 from colontwin import scenes
 
-OVERRIDES = {"run": {"t_end": 2.0, "warmup": 16.0}, "ep": {"mesh_preset": "same"}}
+OVERRIDES = {"run": {"t_end": 2.0, "warmup": 16.0}}  # the catalogue healthy: the section and the axial EP
 
 
 @pytest.fixture(scope="module")

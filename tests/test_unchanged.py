@@ -11,8 +11,13 @@ runs in process (``driver='direct'``) on the quick mesh:
 * ``section_two_way``: the same with ``[lumen] coupling = 'two_way'`` at 10 Pa s (the strongly coupled
   mechanics-lumen group, IQN-ILS) for 2 coupled steps.
 
-The CSVs hold 6 significant digits; the comparison allows a relative 1e-5 of each value plus 1e-6 of the file's
-largest value (kPa, cm, dimensionless potentials). The step counters of ``summary.json`` (EP steps, mechanics
+The CSVs hold 6 significant digits; the comparison allows a relative 1e-5 of each value plus a part of the file's
+largest value (kPa, cm, dimensionless potentials): 2e-5 for the EP alone (on a new machine, with its own gmsh
+meshes, MUMPS and BLAS kernels, the same code differed from the recording by 6e-6 of the largest value over 20 s of
+slow waves from rest), and for the coupled cases the chord solver's own accuracy, 1e-3 of the largest pressure
+(it stops at ||R|| < 1e-3 kPa cm^2, ``colontwin.mechanics.configurations``: round-off then changes where Newton
+stops; measured 9e-5 of the largest Lame pressure between two machines). A change of behaviour (a time step, a
+scheme, a start-up) moves them by 1e-2 and more. The step counters of ``summary.json`` (EP steps, mechanics
 solves, Newton and coupling iterations) are compared exactly (``steps.json``).
 
 **Regenerating** (after a change of behaviour made on purpose, e.g. the EP time scheme or the coupling start-up:
@@ -38,7 +43,7 @@ from colontwin import scenes
 DATA = Path(__file__).with_name("data") / "unchanged"
 REGEN = os.environ.get("COLONTWIN_REGEN_UNCHANGED", "") not in ("", "0")
 
-_SECTION = {"run": {"t_end": 1.2, "warmup": 16.0, "H": 0.4, "max_halvings": 2}, "ep": {"mesh_preset": "same"}}
+_SECTION = {"run": {"t_end": 1.2, "warmup": 16.0, "H": 0.4, "max_halvings": 2}, "ep": {"mesh_preset": "same", "dt": 0.1}}
 _COUPLED_CSVS = ("hrm.csv", "hrm_lame.csv", "radii.csv", "profile.csv", "p_profile.csv")
 
 #: case -> (catalogue scene, overrides, recorded CSVs)
@@ -87,4 +92,5 @@ def test_outputs_equal_the_recorded_ones(case, tmp_path):
         assert head == ref_head and new.shape == ref.shape, csv
         scale = float(np.abs(ref).max())
         worst = float(np.max(np.abs(new - ref) - 1e-5 * np.abs(ref)))
-        assert worst <= 1e-6 * scale, f"{case}/{csv}: differs by {worst:.3g} beyond round-off (largest {scale:.3g})"
+        allowed = (2e-5 if case == "ep_only" else 1e-3) * scale
+        assert worst <= allowed, f"{case}/{csv}: differs by {worst:.3g} beyond round-off (largest {scale:.3g})"

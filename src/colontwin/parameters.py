@@ -102,8 +102,11 @@ EP = _table(
     # a discretisation choice, not a model change (docs/model/coupling.md, 'EP on its own mesh'); the presets are
     # colontwin.geometry.PRESETS (not imported here: this table has no dolfinx)
     Param("mesh_preset", "same", "-", "geometry preset of the EP mesh ('same': the mechanics mesh); u_s is "
-          "interpolated to the mechanics nodes each step (colontwin.twin.transfer)",
-          kind="enum", choices=("same", "quick", "default", "fine")),
+          "interpolated to the mechanics nodes each step (colontwin.twin.transfer); 'axial': the EP on the tube's "
+          "axis, exact where it does not depend on the angle (colontwin.twin.axial)",
+          kind="enum", choices=("same", "quick", "default", "fine", "axial")),
+    Param("axial_cells", 1600, "-", "P1 cells of the axial EP mesh over the tube length (mesh_preset = 'axial'; "
+          "baked into the FMUs at build time)", lo=1, kind="int"),
 )
 
 #: why alpha < 1: the singular F_a (eq. 3); the literal activation's tighter limit is checked with gamma_max

@@ -30,7 +30,16 @@ KEYS = {"preset": None, "ep_preset": None, "element": "P2P1", "model": "full", "
 
 #: scene settings that do not change the maps of the window a front compares (bookkeeping, the window's length)
 #: (the EP's mesh is in the key as the resolved ``meshes``, not as the scene's ``mesh_preset`` spelling)
-NOT_IN_KEY = {"run": ("t_end", "checkpoint_every", "fmu_ranks", "max_halvings", "mode"), "ep": ("mesh_preset",)}
+#: (with the axial EP, ``meshes.ep`` is 'axial/<axial_cells>'; ``axial_cells`` changes nothing on a 3-D EP mesh)
+NOT_IN_KEY = {"run": ("t_end", "checkpoint_every", "fmu_ranks", "max_halvings", "mode"),
+              "ep": ("mesh_preset", "axial_cells")}
+
+
+def _ep_mesh(scene, preset: str, ep_preset: str | None) -> str:
+    """The EP's mesh: ``ep_preset``, else 'axial' for the axial EP, else the mechanics' ``preset``."""
+    if ep_preset is not None:
+        return ep_preset
+    return "axial" if str(scene.ep.mesh_preset) == "axial" else preset
 
 
 def settings_key(scene, preset: str, ep_preset: str | None = None) -> str:
@@ -48,7 +57,12 @@ def settings_key(scene, preset: str, ep_preset: str | None = None) -> str:
         for k in NOT_IN_KEY.get(name, ()):
             values.pop(k, None)
         data[name] = values
-    data["meshes"] = {"mechanics": preset, "ep": preset if ep_preset is None else ep_preset}
+    ep_mesh, mech_mesh = _ep_mesh(scene, preset, ep_preset), preset
+    if ep_mesh == "axial":
+        ep_mesh = f"axial/{int(scene.ep.axial_cells)}"
+        if scene.mechanics.model == "axisymmetric":  # no 3-D mesh reaches the maps: it only carries the fields
+            mech_mesh = "section"
+    data["meshes"] = {"mechanics": mech_mesh, "ep": ep_mesh}
     text = json.dumps(data, sort_keys=True, default=repr)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -68,7 +82,7 @@ def configuration(scene, preset: str, ep_preset: str | None = None) -> dict[str,
     """The configuration of ``scene`` run on ``preset`` (the EP on ``ep_preset``, default the same) that the front
     tells apart (:data:`KEYS`): what a run states in its summary."""
     m = scene.mechanics.as_dict()
-    return {"preset": preset, "ep_preset": preset if ep_preset is None else ep_preset, "element": m["element"],
+    return {"preset": preset, "ep_preset": _ep_mesh(scene, preset, ep_preset), "element": m["element"],
             "model": m["model"], "section_cells": int(m["section_cells"]) if m["model"] == "axisymmetric" else None,
             "H": float(scene.run.H), "ep_dt": float(scene.ep.dt), "ep_scheme": scene.ep.scheme, "solver": m["solver"],
             "settings_key": settings_key(scene, preset, ep_preset)}

@@ -90,10 +90,14 @@ def inprocess_components(scene: Scene, preset: str = "quick", geometry=None) -> 
     if scene.mechanics.model == "axisymmetric":  # the (r, z) section model (scenes without a patch)
         from colontwin.twin.section import AxisymmetricMechanicsComponent as mechanics_class
     z_profile = cell_centres(geo.length, n_profile(scene)) if has_lumen(scene) else None
+    from colontwin.twin.axial import u_s_stations
+
+    axial = u_s_stations(scene, geo.length)  # u_s at the axial EP's nodes (None: at the 3-D mesh's nodes)
+    mech_kw = {} if axial is None else {"u_s_z": axial}
     made = [("ColonEP", lambda: ep_component(scene, geo, preset, patch_enabled=scene.patch.patch_enabled,
                                              warmup=scene.run.warmup, sensor_z=z)),
             ("ColonMechanics", lambda: mechanics_class(geo, scene.mechanics_params(), sensor_z=z,
-                                                       z_profile=z_profile, lumen_load=two_way(scene)))]
+                                                       z_profile=z_profile, lumen_load=two_way(scene), **mech_kw))]
     if has_lumen(scene):
         made.append(("ColonLumen", lambda: LumenComponent(geo.length, geo.inner_radius,
                                                           scene.section("lumen").as_dict(), sensor_z=z)))
@@ -201,8 +205,10 @@ def run_scene(scene: Scene, out_dir: str | Path, preset: str = "quick", *, drive
     try:
         if fields and root:
             from colontwin.coupling.paraview import FieldWriter
+            from colontwin.twin.axial import u_s_stations
 
-            writer = FieldWriter(msh, out_dir / ("fields" if resume is None else f"fields_from_step{resume.step}"))
+            writer = FieldWriter(msh, out_dir / ("fields" if resume is None else f"fields_from_step{resume.step}"),
+                                 u_s_z=u_s_stations(scene, length))
         strong = None
         if two_way(scene):
             from colontwin.lumen.analytic import softest_wall_modulus
@@ -246,7 +252,7 @@ def serial_reason(scene: Scene, driver: str, k: int) -> str | None:
         return f"EP-only scenes run on one process: run {scene.name!r} without mpiexec ({k} ranks)"
     if scene.mechanics.model != "full":
         return f"mechanics.model = {scene.mechanics.model!r} is serial: run it without mpiexec ({k} ranks)"
-    if scene.ep.mesh_preset != "same":
+    if scene.ep.mesh_preset not in ("same", "axial"):
         return (f"EP on its own mesh ([ep] mesh_preset = {scene.ep.mesh_preset!r}) is serial: on {k} MPI ranks run "
                 "with --set ep.mesh_preset=same")
     return None

@@ -81,7 +81,7 @@ def resolve_plan(scene, preset: str = "quick", *, t_end: float | None = None,
     coupling = str(scene.section("lumen").coupling) if twin_run else "off"
     model = str(scene.mechanics.model)
     ep_mesh = str(scene.ep.mesh_preset)
-    run_mesh = ep_mesh if twin_run and model == "axisymmetric" and ep_mesh != "same" else preset
+    run_mesh = ep_mesh if twin_run and model == "axisymmetric" and ep_mesh not in ("same", "axial") else preset
     ep_own = None if ep_mesh in ("same", run_mesh) else ep_mesh
     if ep_own is not None and ep_only:
         raise SceneError(f"scene {scene.name}: [ep] mesh_preset = {ep_own!r} (the mechanics on {run_mesh!r}): an "

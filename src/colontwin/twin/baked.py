@@ -92,15 +92,27 @@ def load_geometry(msh: str | Path, comm=None):
 
 
 def ep_component(comm=None, buffers: Mapping[str, np.ndarray] | None = None, *, msh: str,
-                 params: Mapping[str, Any], patch_enabled: bool, warmup: float, sensor_z, ep_msh: str | None = None):
+                 params: Mapping[str, Any], patch_enabled: bool, warmup: float, sensor_z, ep_msh: str | None = None,
+                 axial_cells: int | None = None, u_s_axial: bool = False):
     """:class:`colontwin.twin.components.EPComponent` on the mesh ``msh`` (ColonEP's factory); with ``ep_msh`` (the
     scene's ``[ep] mesh_preset``) :class:`colontwin.twin.transfer.TransferredEP` on that mesh, exchanging at the
-    nodes of ``msh`` (serial: the node transfer is)."""
+    nodes of ``msh`` (serial: the node transfer is); with ``axial_cells`` (``mesh_preset = 'axial'``)
+    :class:`colontwin.twin.axial.AxialEPComponent`, exchanging at its own nodes (``u_s_axial``) or at msh's."""
     from colontwin.twin.components import EPComponent
     from colontwin.twin.transfer import TransferredEP
 
     kw = {"patch_enabled": bool(patch_enabled), "warmup": float(warmup),
           "sensor_z": np.asarray(sensor_z, dtype=float), "buffers": buffers}
+    if axial_cells:
+        from colontwin.twin.axial import AxialEPComponent, axial_nodes
+        from colontwin.twin.transfer import node_coordinates, p1_nodes
+
+        geometry = load_geometry(msh)
+        V, perm = p1_nodes(geometry)
+        exchange = (axial_nodes(geometry.length, axial_cells) if u_s_axial
+                    else node_coordinates(V, perm)[:, 2])
+        return AxialEPComponent(geometry.length, dict(params), cells=int(axial_cells), exchange_z=exchange,
+                                n_nodes=perm.size, warmup=float(warmup), sensor_z=kw["sensor_z"], buffers=buffers)
     if ep_msh is None:
         return EPComponent(load_geometry(msh, comm), dict(params), **kw)
     if comm is not None and comm.size > 1:
@@ -109,10 +121,12 @@ def ep_component(comm=None, buffers: Mapping[str, np.ndarray] | None = None, *, 
 
 
 def mechanics_component(comm=None, buffers: Mapping[str, np.ndarray] | None = None, *, msh: str,
-                        params: Mapping[str, Any], sensor_z, z_profile=None, lumen_load: bool = False):
+                        params: Mapping[str, Any], sensor_z, z_profile=None, lumen_load: bool = False,
+                        u_s_z=None):
     """ColonMechanics' factory: :class:`colontwin.twin.components.MechanicsComponent` on the mesh ``msh``, or with
     ``params['model'] = 'axisymmetric'`` :class:`colontwin.twin.section.AxisymmetricMechanicsComponent` on the
-    (r, z) section of its tube (the same blocks at ``msh``'s nodes; one rank)."""
+    (r, z) section of its tube (the same blocks at ``msh``'s nodes, u_s at the axial stations ``u_s_z`` when given;
+    one rank)."""
     from colontwin.twin.components import MechanicsComponent
 
     kw = {"sensor_z": np.asarray(sensor_z, dtype=float), "lumen_load": bool(lumen_load), "buffers": buffers,
@@ -123,5 +137,6 @@ def mechanics_component(comm=None, buffers: Mapping[str, np.ndarray] | None = No
         if comm is not None and comm.size > 1:
             raise ValueError("ColonMechanics with model = 'axisymmetric' runs on one rank (ranks = 1): the (r, z) "
                              "section is serial")
-        return AxisymmetricMechanicsComponent(load_geometry(msh), dict(params), **kw)
+        return AxisymmetricMechanicsComponent(load_geometry(msh), dict(params), **kw,
+                                              u_s_z=None if u_s_z is None else np.asarray(u_s_z, dtype=float))
     return MechanicsComponent(load_geometry(msh, comm), dict(params), **kw)

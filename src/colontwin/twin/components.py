@@ -74,20 +74,24 @@ class NodeOrder:
         out.reshape(self._gather.n, -1)[:] = self._gather(owned).reshape(self._gather.n, -1)
 
 
-def ep_interface(n_nodes: int) -> list[Block | Scalar]:
-    """ColonEP's blocks for a mesh of ``n_nodes`` nodes."""
+def ep_interface(n_nodes: int, n_u_s: int | None = None) -> list[Block | Scalar]:
+    """ColonEP's blocks for a mesh of ``n_nodes`` nodes; ``n_u_s``: u_s's length when it is exchanged at other
+    points than the nodes (the axial EP's nodes with the section mechanics, :mod:`colontwin.twin.axial`)."""
     return [Block("displacement", 3 * n_nodes, "input", "cm", "nodal displacement (x, y, z per node)"),
-            Block("u_s", n_nodes, "output", None, "SMC transmembrane potential at the nodes"),
+            Block("u_s", n_nodes if n_u_s is None else int(n_u_s), "output", None,
+                  "SMC transmembrane potential at the nodes" if n_u_s is None else
+                  "SMC transmembrane potential at the axial EP's nodes"),
             Block("u_s_sensor", N_SENSORS, "output", None, "u_s ring mean at the sensors"),
             Block("u_i_sensor", N_SENSORS, "output", None, "u_i ring mean at the sensors")]
 
 
 def mechanics_interface(n_nodes: int, n_profile: int = 0, lumen_load: bool = False,
-                        rest: tuple[float, float] = (0.0, 0.0)) -> list[Block | Scalar]:
+                        rest: tuple[float, float] = (0.0, 0.0), n_u_s: int | None = None) -> list[Block | Scalar]:
     """ColonMechanics' blocks and scalars for a mesh of ``n_nodes`` nodes (and ``r_profile`` at ``n_profile``
     lumen stations when there is a lumen; with ``lumen_load`` (two-way) also the input ``p_lumen_profile``).
     ``rest``: the rest inner and outer radius (cm), the start values of ``r_inner`` and ``r_profile``, ``r_outer``
-    (what they read before the solver exists: a host may pass them on in the FMI initialization mode)."""
+    (what they read before the solver exists: a host may pass them on in the FMI initialization mode). ``n_u_s``: as
+    :func:`ep_interface`."""
     if lumen_load and not n_profile:
         raise ValueError("parameter 'lumen_load' needs lumen stations (n_profile > 0)")
     r_i, r_o = (float(r) for r in rest)
@@ -95,7 +99,9 @@ def mechanics_interface(n_nodes: int, n_profile: int = 0, lumen_load: bool = Fal
     if lumen_load:
         profile.append(Block("p_lumen_profile", n_profile, "input", "kPa",
                              "lumen pressure at the stations: a follower load on the inner wall, added to p0"))
-    return [Block("u_s", n_nodes, "input", None, "SMC potential at the nodes"), *(profile if n_profile else []),
+    u_s = (Block("u_s", n_nodes, "input", None, "SMC potential at the nodes") if n_u_s is None else
+           Block("u_s", int(n_u_s), "input", None, "SMC potential at the axial EP's nodes"))
+    return [u_s, *(profile if n_profile else []),
             Block("displacement", 3 * n_nodes, "output", "cm", "nodal displacement (x, y, z per node)"),
             Block("p_sensor", N_SENSORS, "output", "kPa", "intraluminal pressure (Lame)"),
             Block("r_inner", N_SENSORS, "output", "cm", "deformed inner radius", r_i),

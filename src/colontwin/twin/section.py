@@ -4,7 +4,9 @@
 AxisymmetricSolver` on the section of the twin's tube.
 
 * ``u_s`` (the 3-D mesh's nodes, input order) -> the ring mean over 32 angles at each section node
-  (:class:`~colontwin.mechanics.axisymmetric.SectionSampler`): the axisymmetric part of the EP field.
+  (:class:`~colontwin.mechanics.axisymmetric.SectionSampler`): the axisymmetric part of the EP field. With
+  ``u_s_z`` (the axial EP, :mod:`colontwin.twin.axial`) u_s is given at those axial stations instead and read at
+  each section node's Z by its P1 interpolant (exact for the axial EP's field).
 * ``displacement`` (3 per 3-D node) <- (u_r, u_z) of the section at the node's (R, Z), revolved to its angle:
   (u_r cos(theta), u_r sin(theta), u_z).
 * ``p_sensor``, ``r_inner``, ``r_outer`` at the HRM sensors, ``r_profile`` at the lumen stations: the section's
@@ -28,11 +30,12 @@ N_R = 4
 class AxisymmetricMechanicsComponent(MechanicsDelegate, BlockComponent):
     """The mechanics block component on the (r, z) section of ``geometry``'s tube; arguments as
     :class:`colontwin.twin.components.MechanicsComponent` (``params``: mechanics and patch groups merged, the patch
-    disabled); ``n_r``: cells through the wall (default: ``params['section_cells']``)."""
+    disabled); ``n_r``: cells through the wall (default: ``params['section_cells']``); ``u_s_z`` (cm): the axial
+    stations of the ``u_s`` input (default: the 3-D mesh's nodes)."""
 
     def __init__(self, geometry, params: Mapping[str, Any], *, sensor_z: np.ndarray,
                  z_profile: np.ndarray | None = None, lumen_load: bool = False, n_r: int | None = None,
-                 buffers: Mapping[str, np.ndarray] | None = None):
+                 u_s_z: np.ndarray | None = None, buffers: Mapping[str, np.ndarray] | None = None):
         import dolfinx_solver  # noqa: F401
 
         from dolfinx import fem
@@ -49,11 +52,17 @@ class AxisymmetricMechanicsComponent(MechanicsDelegate, BlockComponent):
         V3 = fem.functionspace(geometry.mesh, ("Lagrange", 1))
         n = V3.dofmap.index_map.size_local
         self.z_profile, self.lumen_load = z_profile, bool(lumen_load)
+        n_u_s = None if u_s_z is None else len(u_s_z)
         super().__init__(mechanics_interface(n, z_profile.size, self.lumen_load,
-                                             (geometry.inner_radius, geometry.outer_radius)), buffers)
+                                             (geometry.inner_radius, geometry.outer_radius), n_u_s), buffers)
         self.perm = node_permutation(V3, n)
-        self._u_s = SectionSampler(V3, self.mech.nodes(), "ring")
-        self._us3 = np.zeros(V3.dofmap.index_map.size_local + V3.dofmap.index_map.num_ghosts)
+        if u_s_z is None:
+            self._u_s = SectionSampler(V3, self.mech.nodes(), "ring")
+            self._us3 = np.zeros(V3.dofmap.index_map.size_local + V3.dofmap.index_map.num_ghosts)
+        else:
+            from colontwin.twin.axial import interpolation
+
+            self._u_s, self._us3 = interpolation(u_s_z, self.mech.nodes()[:, 1]), None
         X = V3.tabulate_dof_coordinates()[:n]
         R = np.hypot(X[:, 0], X[:, 1])
         self._cos, self._sin = X[:, 0] / R, X[:, 1] / R
@@ -66,8 +75,12 @@ class AxisymmetricMechanicsComponent(MechanicsDelegate, BlockComponent):
         """The section for the current inputs (u_s: its ring means; p_lumen_profile), published."""
         if self.lumen_load:
             self.mech.model.set_lumen_pressure(self.z_profile, self.blocks["p_lumen_profile"])
-        self._us3[: self.perm.size] = self.blocks["u_s"][self.perm]
-        report = self.mech.solve(self._u_s(self._us3))
+        if self._us3 is None:  # u_s at the axial stations
+            u_s = self._u_s @ self.blocks["u_s"]
+        else:
+            self._us3[: self.perm.size] = self.blocks["u_s"][self.perm]
+            u_s = self._u_s(self._us3)
+        report = self.mech.solve(u_s)
         self.scalars["newton_iterations"] = int(report.iterations)
         self.scalars["skipped"] = bool(report.skipped)
         self._publish()

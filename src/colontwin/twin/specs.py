@@ -84,8 +84,8 @@ def run_preset(scene, preset: str) -> str:
     is the EP's, so the scene's ``[ep] mesh_preset`` (when not 'same') is the run's preset, and u_s reaches the
     section without an interpolation onto a coarser exchange mesh (on the front that interpolation costs 17 %
     (quick), 6.5 % (default) of the Lame map: docs/benchmarks.md, the front against the axisymmetric reference)."""
-    if (scene is not None and scene.mechanics.model == "axisymmetric" and scene.ep.mesh_preset != "same"
-            and not ep_only(scene) and not study(scene)):
+    if (scene is not None and scene.mechanics.model == "axisymmetric"
+            and scene.ep.mesh_preset not in ("same", "axial") and not ep_only(scene) and not study(scene)):
         return str(scene.ep.mesh_preset)
     return preset
 
@@ -118,7 +118,13 @@ def colon_specs(adapters: str | Path, preset: str = "quick", scene=None) -> list
               "lumen_load": two_way(scene)}
     own = {}  # ColonEP on its own preset ([ep] mesh_preset): that mesh too, exchanging at colon.msh's nodes
     ep_name = ep_preset(scene, preset) if scene is not None else None
-    if ep_name is not None:
+    if ep_name == "axial":  # the EP on the tube's axis (colontwin.twin.axial): no mesh, its cells baked in
+        from colontwin.twin.axial import check_axisymmetric_ep, u_s_stations
+
+        check_axisymmetric_ep(scene)
+        config.update(ep_axial_cells=int(scene.ep.axial_cells),
+                      u_s_axial=u_s_stations(scene, geometry.length) is not None)
+    elif ep_name is not None:
         ep_geo = build_preset(ep_name, patch=patch)
         own["ColonEP"] = ({"ep_colon.msh": Path(ep_geo.msh_path),
                            "ep_colon.json": Path(ep_geo.msh_path).with_suffix(".json")},

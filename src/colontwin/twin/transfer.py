@@ -139,6 +139,15 @@ def ep_component(scene, geometry, preset: str, **kw) -> BlockComponent:
     from colontwin.twin.specs import ep_preset
 
     name = ep_preset(scene, preset)
+    if name == "axial":  # the EP on the tube's axis: colontwin.twin.axial
+        from colontwin.twin.axial import AxialEPComponent, check_axisymmetric_ep, u_s_stations
+
+        check_axisymmetric_ep(scene)
+        V, perm = p1_nodes(geometry)
+        stations = u_s_stations(scene, geometry.length)
+        exchange = stations if stations is not None else node_coordinates(V, perm)[:, 2]
+        return AxialEPComponent(geometry.length, scene.ep.as_dict(), cells=int(scene.ep.axial_cells),
+                                exchange_z=exchange, n_nodes=perm.size, warmup=kw["warmup"], sensor_z=kw["sensor_z"])
     if name is None:
         return EPComponent(geometry, scene.ep.as_dict(), **kw)
     return TransferredEP(build_preset(name, patch=scene.patch_spec()), geometry, scene.ep.as_dict(), **kw)
