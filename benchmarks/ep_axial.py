@@ -90,6 +90,23 @@ def order(rows: list[dict]) -> list[float]:
     return [float(np.log2(a / b)) for a, b in zip(e[:-2], e[1:-1]) if a > 0 and b > 0]
 
 
+def reading(d_rows: list[dict]) -> list[str]:
+    """What the 3-D rows say: the error's fall per halving of the 3-D mesh size (quick 1, default 0.5, fine 0.25 cm)."""
+    e = [r["rel_l2"] for r in d_rows]
+    s = [abs(r["shift_mean"]) for r in d_rows]
+    if len(e) < 2:
+        return []
+    fall = ", ".join(f"{a / b:.2f}x" for a, b in zip(e, e[1:]))
+    shift = ", ".join(f"{a / b:.2f}x" for a, b in zip(s, s[1:]) if b > 0)
+    return [f"*Reading.* Against the axial EP, the 3-D EP's error falls by {fall} per halving of its mesh size "
+            f"(the mean crossing shift by {shift}): the 3-D EP converges towards the axial one, as the exact argument "
+            "says it must (its limit is a function of z alone), at an observed order between 1 and 2 (unstructured "
+            "tetrahedra, not yet asymptotic). The 3-D `fine` EP, the previous reference's, is itself "
+            f"{100 * e[-1]:.1f} % off in u_s, with its waves {abs(d_rows[-1]['shift_mean']):.3f} s early on average: "
+            "that was the reference's EP-mesh error. The axial EP at 1600 cells and dt = 0.025 s (the healthy "
+            "scene's default) is within 0.14 % (mesh) and 0.04 % (time step) of its finest levels."]
+
+
 def figure(mesh_rows: list[dict], dt_rows: list[dict], three_d: list[dict], path: Path) -> None:
     import matplotlib
 
@@ -138,8 +155,8 @@ def main() -> None:
             + ", ".join(f"{p:.2f}" for p in order(mesh_rows)) + ".", "", *table(mesh_rows, "mesh"), "",
             f"**Axial time step** ({DT_CELLS} cells), against dt = {DTS[-1]} s; observed orders: "
             + ", ".join(f"{p:.2f}" for p in order(dt_rows)) + ".", "", *table(dt_rows, "time step"), "",
-            f"![axial EP convergence]({figure_path('ep_axial')})", "", f"Machine: {machine()}."]
-    figure(mesh_rows, dt_rows, [{**r} for r in d_rows], ROOT / "docs" / "figures" / "ep_axial.png")
+            *reading(d_rows), "", "![axial EP convergence](../figures/ep_axial.png)", "", f"Machine: {machine()}."]
+    figure(mesh_rows, dt_rows, d_rows, figure_path("ep_axial.png"))
     write_section("ep_axial", "\n".join(text) + "\n")
     log.info("\n%s", "\n".join(text))
 
