@@ -65,6 +65,7 @@ RUNS: dict[str, dict] = {
     "ev-tol": _with("mechanics", solver="paper"),
     "ev-np": _with("lumen", n_profile=200),
     DEFAULT: {},
+    "euler": {"lumen": {"time_scheme": "euler"}},
     "H0.2": {"run": {"H": 0.2}},
     "H0.05": {"run": {"H": 0.05}},
     "nr8": {"mechanics": {"section_cells": 8}},
@@ -86,6 +87,17 @@ EVIDENCE = {
     "lumen stations": ("ev-np", "n_profile = 200 (reference 100)", 2, "finer"),
 }
 
+
+#: parameter -> the reference's value
+REFERENCE_VALUES = {
+    "EP time step": "EP dt = 0.0125 s (strang)",
+    "EP mesh": "the axial EP, 6400 P1 cells (h = 0.0078 cm)",
+    "communication step H": "H = 0.025 s",
+    "mechanics cells through the wall": "section n_r = 8 (square cells: 800 along z), P2/P1",
+    "quadrature": "degree 4",
+    "nonlinear solver and its tolerance": "'chord', ||R|| < 1e-3 kPa cm^2",
+    "lumen stations": "n_profile = 100 (0.5 cm), BDF2 in H",
+}
 
 #: what is known of the parameters without a coupled evidence run here
 NOT_MEASURED = ("The EP alone bounds the EP's parameters: docs/benchmarks/ep.md, 'ep_axial' (order 2 in h and in dt).")
@@ -110,7 +122,7 @@ def run(name: str, rerun: bool = False) -> Path:
            "--out", str(out)]
     log.info("%s: %s", name, " ".join(cmd[2:]))
     out.mkdir(parents=True, exist_ok=True)
-    with open(out.with_suffix(".log"), "w") as f:
+    with open(out.parent / f"{name}.log", "w") as f:
         proc = subprocess.run(cmd, cwd=ROOT, stdout=f, stderr=subprocess.STDOUT)
     log.info("%s: exit %d", name, proc.returncode)
     return out
@@ -222,6 +234,20 @@ def write_front(m: dict) -> None:
                         f"{k}_rel_l2_aligned": e[k]["rel_l2_aligned"], f"{k}_shift": e[k]["shift"]})
         out["rows"].append(row)
     FRONT.write_text(json.dumps(out, indent=1) + "\n")
+
+
+def write_provenance(m: dict) -> None:
+    """The reference's provenance.json gets every discretisation parameter: its value, its evidence run and what
+    that run measured (recomputed from the stored maps by tests/test_front_outputs.py)."""
+    path = REFERENCE / "provenance.json"
+    prov = json.loads(path.read_text())
+    prov["parameters"] = [{"parameter": what, "reference_value": REFERENCE_VALUES[what], "evidence_run": name,
+                           "how": how, "order": order, "direction": direction,
+                           **({"change": {k: v["rel_l2"] for k, v in m["evidence"][what]["errors"].items()},
+                               "reference_error_estimate": m["evidence"][what]["reference_error_estimate"]}
+                              if what in m["evidence"] else {"change": None})}
+                          for what, (name, how, order, direction) in EVIDENCE.items()]
+    path.write_text(json.dumps(prov, indent=1) + "\n")
 
 
 def _pct(x: float) -> str:
@@ -343,6 +369,7 @@ def main() -> int:
         return 0
     m = measure()
     write_front(m)
+    write_provenance(m)
     md = write_part("front_healthy", report(m))
     figure(m)
     log.info("\n%s", md.read_text())

@@ -40,3 +40,21 @@ def test_front_names_the_grid_and_every_row_its_settings():
     assert FRONT is not None and "10 Hz" in FRONT["grid"]
     for r in FRONT["rows"]:
         assert len(r["settings_key"]) == 16 and r["wall_s_per_sim_s"] > 0
+
+
+def test_the_reference_lists_every_parameter_with_its_evidence():
+    """provenance.json names each discretisation parameter, the reference's value and its evidence run, and the
+    change that run makes is what the stored maps give."""
+    import json
+
+    prov = json.loads((REFERENCE / "provenance.json").read_text())
+    params = {p["parameter"]: p for p in prov["parameters"]}
+    assert {"EP time step", "EP mesh", "communication step H", "mechanics cells through the wall", "quadrature",
+            "nonlinear solver and its tolerance", "lumen stations"} <= set(params)
+    for p in params.values():
+        assert p["reference_value"] and p["evidence_run"].startswith("ev-")
+        assert p["change"] is not None, f"{p['parameter']}: no evidence run stored"
+        for reading, name in (("lame", "hrm_lame.csv"), ("catheter", "hrm.csv")):
+            e = map_errors(*_map(STORE / p["evidence_run"] / name), *_map(REFERENCE / name),
+                           t_skip=FRONT["window_s"][0], t_end=FRONT["window_s"][1])
+            assert e["rel_l2"] == pytest.approx(p["change"][reading], abs=1e-6), (p["parameter"], reading)

@@ -165,6 +165,9 @@ PATCH = _table(
 LUMEN = _table(
     Param("coupling", "one_way", "-", "lumen coupling: 'off', 'one_way' (wall -> lumen) or 'two_way' (lumen "
           "pressure loads the wall)", kind="enum", choices=("off", "one_way", "two_way")),
+    Param("time_scheme", "euler", "-", "the wall's rate dA/dt over a communication step: 'euler' (backward "
+          "difference, first order in H, the volume balanced per step to round-off) or 'bdf2' (variable-step BDF2 "
+          "of the last three radii, second order in H; docs/model/lumen.md)", kind="enum", choices=("euler", "bdf2")),
     Param("viscosity", 1.0, "Pa s", "content viscosity (power law: apparent viscosity at shear_rate_ref)",
           lo=0, lo_open=True),
     Param("rheology", "newtonian", "-", "'newtonian' or 'power_law' (shear-thinning for flow_index < 1)",

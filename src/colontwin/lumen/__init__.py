@@ -33,4 +33,4 @@ def lumen_from_parameters(r0, overrides: Mapping[str, Any] | None = None, *, len
             for side in ("proximal", "distal")}
     return LubricationLumen(z, r0, viscosity=ps.viscosity, rheology=ps.rheology, flow_index=ps.flow_index,
                             shear_rate_ref=ps.shear_rate_ref, catheter_radius=ps.catheter_radius, h_min=ps.h_min,
-                            t0=t0, **ends)
+                            t0=t0, time_scheme=ps.time_scheme, **ends)
