@@ -294,36 +294,43 @@ def report(m: dict) -> str:
     lines += ["", "Overrides of each run:", ""]
     for name, r in m["rows"].items():
         lines.append(f"* `{name}`: {r['command'].split('direct', 1)[1].strip() or '(none: the catalogue scene)'}")
-    lines += ["", "![run time against HRM error on the 10 Hz grid](../figures/front_healthy.png)", "", READING]
+    lines += ["", "![run time against HRM error on the 10 Hz grid](../figures/front_healthy.png)", "",
+              reading(m, worst)]
     return "\n".join(lines) + "\n"
 
 
-READING = """## Reading
+def _row(m: dict, name: str) -> dict | None:
+    r = m["rows"].get(name)
+    return None if r is None else {k: r["errors"][k]["rel_l2"] for k in READINGS} | {"cost": r["wall_s_per_sim_s"]}
 
-* *What the reference does not converge: the EP mesh.* The EP on `default` (h = 0.5 cm) instead of `fine`
-  (0.25 cm) moves the Lame map by 46 % (34 % after its best shift, -0.12 s: the coarse EP's wave runs early) and the
-  catheter map by 9 %. At P1's order 2 that puts the reference itself ~15 % (Lame) and ~3 % (catheter) from an EP
-  converged in h: the largest remaining error, larger than every other measured parameter (n_r = 8: ~1 %, the
-  nonlinear solver: 1e-5). No finer 3-D EP mesh runs here (a `fine` EP costs most of the reference's set-up); the
-  lever is an EP exact for the healthy tube at any h: its EP does not depend on theta or r, so a 1-D EP along the
-  axis (or on the section) is the tube's EP (not built this session; docs/model/ep.md).
-* *The EP time step* is no longer a visible error: at dt = 0.1 s the EP alone is within 0.7 % of dt / 8 at the
-  sensors (0.000 % in the period), where the first-order scheme was 1.2 % in the period and seconds in phase.
-* *Errors as read.* On the reference's 10 Hz grid a coarser H pays for what it does not resolve: H = dt = 0.2 s
-  (H0.2-dt0.2) is 16 % off in the Lame map and 12 % in the catheter map, H = 0.4 s (H0.4-dt0.2) 28 % and 26 % (the
-  previous front, at each run's own samples, reported 3.1 % for H = 0.4 s). So the default stays H = dt = 0.1 s.
-* *The default* (`colontwin run healthy`: the section with n_r = 4, the chord solver, the EP on `fine`, H = dt =
-  0.1 s) is within 2.8 % (Lame; peaks 8 %) and 0.08 % (catheter) of the reference in absolute time: within 5 % in
-  both readings of this reference, and no shift. Against an EP converged in h it is not: the reference's own EP
-  mesh error (~15 % Lame, estimate) is shared by the default and not in these numbers; `expected_error` quotes the
-  numbers against the reference and names it.
-* *Targets of the EP issue:* EP second order (met: MMS order 2.0; 0-D period within 0.0002 % of solve_ivp at
-  dt = 0.1 s; tube period within 0.000 % and transit within 0.01 % of dt / 8; cost per step 1.04-1.16x 'paper').
-  The default within 5 % of a reference converged in every parameter: not met: the reference is not converged in
-  the EP mesh (~15 %, above), and EP dt, H and quadrature have no coupled evidence run in this front (the EP-only
-  and previous evidence above bounds them). 60 s in under 5 minutes: see README, `make demo` (this table's wall
-  times ran beside other jobs at a load average of 5-10).
-"""
+
+def reading(m: dict, worst: tuple[float, str]) -> str:
+    """What the table says, with its numbers (none written by hand)."""
+    def both(name: str) -> str:
+        r = _row(m, name)
+        return "not run" if r is None else f"{_pct(r['lame'])} (Lame) / {_pct(r['catheter'])} (catheter)"
+
+    d = _row(m, DEFAULT)
+    lines = ["## Reading", "",
+             f"* *The reference* (section n_r = 8, the axial EP on 6400 cells at dt = 0.0125 s, H = 0.025 s, "
+             f"quadrature 4, BDF2 lumen) is converged to the table above in every discretisation parameter; its "
+             f"largest remaining error is **{worst[1]}** ({_pct(worst[0])}, estimate).",
+             f"* *The EP mesh.* The previous default and reference ran the EP on the 3-D `fine` mesh: that run "
+             f"(`fine3d`, dt = 0.1 s) is {both('fine3d')} off this reference, the 3-D `default` EP mesh (`epd`) "
+             f"{both('epd')}; the axial EP at 800 cells and dt = 0.1 s (`ax800-dt0.1`) {both('ax800-dt0.1')}.",
+             f"* *The lumen's rate.* Backward Euler in H (`euler`, the previous default) is {both('euler')} off, BDF2 "
+             f"(the default) {both(DEFAULT)}.",
+             f"* *Errors as read* (the 10 Hz grid): H = 0.05 s {both('H0.05')}, H = 0.1 s {both(DEFAULT)}, "
+             f"H = 0.2 s {both('H0.2')}.",
+             f"* *Cells through the wall and quadrature* at H = 0.1 s: n_r = 8 (`nr8`) {both('nr8')}, quadrature 4 "
+             f"(`q4`) {both('q4')}."]
+    if d is not None:
+        ok = [k for k in READINGS if d[k] <= 0.05]
+        lines.append(f"* *The default* (`colontwin run healthy`) is {both(DEFAULT)} off in absolute time at "
+                     f"{d['cost']:.2f} wall s per simulated second here (loaded machine): "
+                     + ("within 5 % in both readings." if len(ok) == 2 else
+                        f"within 5 % in {', '.join(ok) or 'neither reading'} only."))
+    return "\n".join(lines) + "\n"
 
 
 def figure(m: dict) -> None:

@@ -88,7 +88,7 @@ def test_linear_fields_at_the_target_nodes(meshes, geometries, source, target):
 def test_bad_block_sizes_are_one_line_errors(meshes):
     (Vs, ps), (Vt, pt) = meshes["default"], meshes["quick"]
     T = NodeTransfer(Vs, ps, Vt, pt)
-    with pytest.raises(ValueError, match="expected 10108 nodal values"):
+    with pytest.raises(ValueError, match=f"expected {ps.size} nodal values"):
         T(np.zeros(3))
     with pytest.raises(ValueError, match="3 per node"):
         T.vector(np.zeros(5))
@@ -98,7 +98,7 @@ def test_the_key_chooses_the_ep_mesh_and_the_unsupported_paths_refuse_it():
     from colontwin.geometry import PRESETS
     from colontwin.parameters import EP
 
-    assert set(EP["mesh_preset"].choices) == {"same", *PRESETS}  # the table names the geometry presets
+    assert set(EP["mesh_preset"].choices) == {"same", "axial", *PRESETS}  # the geometry presets and the axis
     assert ep_preset(scenes.load("healthy_3d"), "quick") is None  # default 'same'
     scene = scenes.load("healthy_3d", {"ep": {"mesh_preset": "default"}})
     assert ep_preset(scene, "default") is None and ep_preset(scene, "quick") == "default"

@@ -43,7 +43,10 @@ from colontwin import scenes
 DATA = Path(__file__).with_name("data") / "unchanged"
 REGEN = os.environ.get("COLONTWIN_REGEN_UNCHANGED", "") not in ("", "0")
 
-_SECTION = {"run": {"t_end": 1.2, "warmup": 16.0, "H": 0.4, "max_halvings": 2}, "ep": {"mesh_preset": "same", "dt": 0.1}}
+#: healthy as recorded: the EP on the quick mesh at dt = 0.1 s, the backward-Euler lumen (the catalogue's healthy now
+#: runs the axial EP at dt = 0.025 s and the BDF2 lumen; both are measured on the front, not here)
+_SECTION = {"run": {"t_end": 1.2, "warmup": 16.0, "H": 0.4, "max_halvings": 2}, "ep": {"mesh_preset": "same", "dt": 0.1},
+            "lumen": {"time_scheme": "euler"}}
 _COUPLED_CSVS = ("hrm.csv", "hrm_lame.csv", "radii.csv", "profile.csv", "p_profile.csv")
 
 #: case -> (catalogue scene, overrides, recorded CSVs)
@@ -51,7 +54,8 @@ CASES = {
     "ep_only": ("entrainment", {"run": {"t_end": 20.0, "H": 1.0, "checkpoint_every": 0}}, ("u_s.csv", "u_i.csv")),
     "section_one_way": ("healthy", _SECTION, _COUPLED_CSVS),
     "section_two_way": ("healthy", {**_SECTION, "run": {**_SECTION["run"], "t_end": 0.8},
-                                    "lumen": {"coupling": "two_way", "viscosity": 10.0}}, _COUPLED_CSVS),
+                                    "lumen": {**_SECTION["lumen"], "coupling": "two_way", "viscosity": 10.0}},
+                        _COUPLED_CSVS),
 }
 
 
