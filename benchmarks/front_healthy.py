@@ -79,7 +79,7 @@ RUNS: dict[str, dict] = {
 EVIDENCE = {
     "EP time step": ("ev-dt", "EP dt = 0.00625 s (reference 0.0125 s)", 2, "finer"),
     "EP mesh": ("ev-ep", "axial EP on 3200 cells (reference 6400: h = 0.0078 cm)", 2, "coarser"),
-    "communication step H": ("ev-H", "H = 0.05 s (reference 0.025 s)", 1, "coarser"),
+    "communication step H": ("ev-H", "H = 0.05 s (reference 0.025 s; the BDF2 lumen)", 2, "coarser"),
     "mechanics cells through the wall": ("ev-nr", "n_r = 4 (reference 8)", 2, "coarser"),
     "quadrature": ("ev-q", "quadrature degree 6 (reference 4)", None, "finer"),
     "nonlinear solver and its tolerance": ("ev-tol", "'paper': full Newton to snes_rtol 1e-9 (reference 'chord', "
@@ -183,13 +183,16 @@ def _info(name: str) -> dict:
 
 # --- measure --------------------------------------------------------------------------------------------------
 READINGS = {"lame": "hrm_lame.csv", "catheter": "hrm.csv"}
+#: the grid a map is compared on (s): the 10 Hz of the displayed maps (the reference is sampled at H = 0.025 s)
+GRID = 0.1
 
 
 def errors_against(name: str, ref: str = "ref") -> dict:
     """The map errors of stored run ``name`` against stored run ``ref`` in both readings."""
     from colontwin.manometry.map_error import map_errors
 
-    return {k: map_errors(*read_map(stored(name) / f), *read_map(stored(ref) / f)) for k, f in READINGS.items()}
+    return {k: map_errors(*read_map(stored(name) / f), *read_map(stored(ref) / f), grid=GRID)
+            for k, f in READINGS.items()}
 
 
 def measure() -> dict:
@@ -220,7 +223,7 @@ def write_front(m: dict) -> None:
 
     ref = m["reference"]["configuration"]
     out = {"scene": "healthy", "grid": "the reference's 10 Hz grid, the run interpolated in time",
-           "window_s": [2.0, T_END],
+           "grid_s": GRID, "window_s": [2.0, T_END],
            "reference": (f"benchmarks/reference/healthy_section (section n_r = {ref['section_cells']}, EP on "
                          f"{ref['ep_preset']}, EP dt = {ref['ep_dt']:g} s ({ref['ep_scheme']}), H = {ref['H']:g} s, "
                          f"solver {ref['solver']})"),

@@ -31,7 +31,7 @@ def test_front_errors_recomputed_from_stored_maps(row):
     r = next(x for x in FRONT["rows"] if x["name"] == row)
     for reading, name in (("lame", "hrm_lame.csv"), ("catheter", "hrm.csv")):
         e = map_errors(*_map(STORE / row / name), *_map(REFERENCE / name), t_skip=FRONT["window_s"][0],
-                       t_end=FRONT["window_s"][1])
+                       t_end=FRONT["window_s"][1], grid=FRONT.get("grid_s"))
         for key in ("rel_l2", "peak", "rel_l2_aligned", "shift"):
             assert e[key] == pytest.approx(r[f"{reading}_{key}"], abs=1e-6), (row, reading, key)
 
@@ -56,5 +56,5 @@ def test_the_reference_lists_every_parameter_with_its_evidence():
         assert p["change"] is not None, f"{p['parameter']}: no evidence run stored"
         for reading, name in (("lame", "hrm_lame.csv"), ("catheter", "hrm.csv")):
             e = map_errors(*_map(STORE / p["evidence_run"] / name), *_map(REFERENCE / name),
-                           t_skip=FRONT["window_s"][0], t_end=FRONT["window_s"][1])
+                           t_skip=FRONT["window_s"][0], t_end=FRONT["window_s"][1], grid=FRONT.get("grid_s"))
             assert e["rel_l2"] == pytest.approx(p["change"][reading], abs=1e-6), (p["parameter"], reading)

@@ -42,6 +42,17 @@ def test_a_coarse_map_pays_for_what_it_does_not_resolve():
     assert np.allclose(on_grid(t, _wave(t), t), _wave(t))
 
 
+def test_a_finer_reference_is_read_on_the_10_hz_grid():
+    """A reference sampled at 40 Hz, compared with grid = 0.1 s: only its 10 Hz rows count, so an H = 0.1 s map of the
+    same wave is exact there (on all 40 Hz rows its interpolation between samples would cost it)."""
+    t_ref = np.arange(0, 60.0001, 0.025)
+    ref = _wave(t_ref)
+    t = np.arange(0, 60.0001, 0.1)
+    on_10hz = map_errors(t, _wave(t), t_ref, ref, max_shift=0.0, grid=0.1)
+    assert on_10hz["rel_l2"] < 1e-12 and on_10hz["samples"] == np.count_nonzero(t >= 2.0 - 1e-9)
+    assert map_errors(t, _wave(t), t_ref, ref, max_shift=0.0)["rel_l2"] > 5e-4  # 8e-4: H^2 interpolation
+
+
 def test_peak_error_and_bad_input():
     t = np.arange(0, 30.0001, 0.1)
     ref = _wave(t)

@@ -47,14 +47,20 @@ def _rel_peak(q: np.ndarray, ref: np.ndarray) -> tuple[float, float]:
 
 
 def map_errors(t: np.ndarray, p: np.ndarray, t_ref: np.ndarray, p_ref: np.ndarray, *, t_skip: float = T_SKIP,
-               t_end: float | None = None, max_shift: float = 5.0, shift_step: float = 0.01) -> dict:
+               t_end: float | None = None, max_shift: float = 5.0, shift_step: float = 0.01,
+               grid: float | None = None) -> dict:
     """Errors of the map (t, p) against (t_ref, p_ref) on the reference's samples in [t_skip, t_end] (default: to
     the end both reach): ``rel_l2``, ``peak`` in absolute time, and ``rel_l2_aligned``, ``peak_aligned`` at the
     global shift ``shift`` (s, |shift| <= max_shift on a grid of ``shift_step``; > 0: the map runs late) that
-    minimises the rel L2, with ``samples`` the number of reference samples compared."""
+    minimises the rel L2, with ``samples`` the number of reference samples compared. ``grid`` (s): compare on the
+    reference's samples at multiples of ``grid`` only (0.1: the 10 Hz grid a map is displayed on, when the reference
+    is sampled finer); default: all of them."""
     t, p, t_ref, p_ref = (np.asarray(a, dtype=float) for a in (t, p, t_ref, p_ref))
     if p.shape[1] != p_ref.shape[1]:
         raise ValueError(f"maps of {p.shape[1]} and {p_ref.shape[1]} sensors")
+    if grid is not None:
+        on = np.abs(t_ref / grid - np.round(t_ref / grid)) < 1e-6
+        t_ref, p_ref = t_ref[on], p_ref[on]
     keep = _window(t_ref, t, t_skip, t_end)
     tg, ref = t_ref[keep], p_ref[keep]
     if tg.size < 2:
