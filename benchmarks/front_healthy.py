@@ -31,6 +31,8 @@ import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import numpy as np
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from front_measures import read_map  # noqa: E402
 from report import figure_path, machine, write_part  # noqa: E402
@@ -61,29 +63,35 @@ RUNS: dict[str, dict] = {
     "ev-ep": _with("ep", axial_cells=3200),
     "ev-nr": _with("mechanics", section_cells=4),
     "ev-H": _with("run", H=0.05),
-    "ev-q": _with("mechanics", quadrature_degree=6),
-    "ev-tol": _with("mechanics", solver="paper"),
+    # quadrature and the solver's tolerance: measured around ev-nr (the reference at n_r = 4, a quarter of the cost)
+    "ev-q": {**_with("mechanics", section_cells=4), "mechanics": {**_REF["mechanics"], "section_cells": 4,
+                                                                   "quadrature_degree": 6}},
+    "ev-tol": {**_with("mechanics", section_cells=4), "mechanics": {**_REF["mechanics"], "section_cells": 4,
+                                                                     "solver": "paper"}},
     "ev-np": _with("lumen", n_profile=200),
     DEFAULT: {},
-    "euler": {"lumen": {"time_scheme": "euler"}},
+    "H0.1": {"run": {"H": 0.1}},
     "H0.2": {"run": {"H": 0.2}},
-    "H0.05": {"run": {"H": 0.05}},
-    "nr8": {"mechanics": {"section_cells": 8}},
-    "q4": {"mechanics": {"quadrature_degree": 4}},
-    "ax800-dt0.1": {"ep": {"axial_cells": 800, "dt": 0.1}},
-    "paper-ep": {"ep": {"scheme": "paper", "dt": 0.1}},
-    "fine3d": {"ep": {"mesh_preset": "fine", "dt": 0.1}},
-    "epd": {"ep": {"mesh_preset": "default", "dt": 0.1}},
+    # at H = 0.1 s (half the default's mechanics solves): compare their catheter reading with row H0.1's
+    "euler": {"lumen": {"time_scheme": "euler"}, "run": {"H": 0.1}},
+    "nr8": {"mechanics": {"section_cells": 8}, "run": {"H": 0.1}},
+    "q4": {"mechanics": {"quadrature_degree": 4}, "run": {"H": 0.1}},
+    "ax800-dt0.1": {"ep": {"axial_cells": 800, "dt": 0.1}, "run": {"H": 0.1}},
+    "paper-ep": {"ep": {"scheme": "paper", "dt": 0.1}, "run": {"H": 0.1}},
+    "fine3d": {"ep": {"mesh_preset": "fine", "dt": 0.1}, "run": {"H": 0.1}},
+    "epd": {"ep": {"mesh_preset": "default", "dt": 0.1}, "run": {"H": 0.1}},
 }
-#: parameter -> (evidence run, how it differs from the reference, the parameter's order, finer or coarser)
+#: parameter -> (evidence run, how it differs from the reference, the parameter's order, finer or coarser); the run
+#: is measured against the reference, or against the run named in :data:`BASE`
+BASE = {"ev-q": "ev-nr", "ev-tol": "ev-nr"}
 EVIDENCE = {
     "EP time step": ("ev-dt", "EP dt = 0.00625 s (reference 0.0125 s)", 2, "finer"),
     "EP mesh": ("ev-ep", "axial EP on 3200 cells (reference 6400: h = 0.0078 cm)", 2, "coarser"),
-    "communication step H": ("ev-H", "H = 0.05 s (reference 0.025 s; the BDF2 lumen)", 2, "coarser"),
+    "communication step H": ("ev-H", "H = 0.05 s (reference 0.025 s; the BDF2 lumen)", "observed", "coarser"),
     "mechanics cells through the wall": ("ev-nr", "n_r = 4 (reference 8)", 2, "coarser"),
-    "quadrature": ("ev-q", "quadrature degree 6 (reference 4)", None, "finer"),
-    "nonlinear solver and its tolerance": ("ev-tol", "'paper': full Newton to snes_rtol 1e-9 (reference 'chord', "
-                                           "||R|| < 1e-3)", None, "finer"),
+    "quadrature": ("ev-q", "quadrature degree 6 against 4, both at n_r = 4 (against ev-nr)", None, "finer"),
+    "nonlinear solver and its tolerance": ("ev-tol", "'paper': full Newton to snes_rtol 1e-9 against 'chord', "
+                                           "||R|| < 1e-3, both at n_r = 4 (against ev-nr)", None, "finer"),
     "lumen stations": ("ev-np", "n_profile = 200 (reference 100)", 2, "finer"),
 }
 
@@ -202,7 +210,13 @@ def measure() -> dict:
     for what, (name, how, order, direction) in EVIDENCE.items():
         if name not in rows:
             continue
-        e = rows[name]["errors"]
+        e = errors_against(name, BASE[name]) if name in BASE else rows[name]["errors"]
+        if order == "observed":  # the catheter's order in H, between the rows H0.1 and default (H = 0.05 s)
+            order = 2.0
+            if "H0.1" in rows and DEFAULT in rows:
+                order = float(np.log2(rows["H0.1"]["errors"]["catheter"]["rel_l2"]
+                                      / rows[DEFAULT]["errors"]["catheter"]["rel_l2"]))
+            how = f"{how}; order {order:.2f} observed between H = 0.1 and 0.05 s (rows H0.1, default)"
         est = {}
         for k, v in e.items():
             d = v["rel_l2"]
@@ -245,7 +259,8 @@ def write_provenance(m: dict) -> None:
     path = REFERENCE / "provenance.json"
     prov = json.loads(path.read_text())
     prov["parameters"] = [{"parameter": what, "reference_value": REFERENCE_VALUES[what], "evidence_run": name,
-                           "how": how, "order": order, "direction": direction,
+                           "against": BASE.get(name, "ref"), "how": m["evidence"].get(what, {}).get("how", how),
+                           "order": m["evidence"].get(what, {}).get("order", order), "direction": direction,
                            **({"change": {k: v["rel_l2"] for k, v in m["evidence"][what]["errors"].items()},
                                "reference_error_estimate": m["evidence"][what]["reference_error_estimate"]}
                               if what in m["evidence"] else {"change": None})}
@@ -274,7 +289,7 @@ def report(m: dict) -> str:
     worst = (0.0, "")
     for what, ev in m["evidence"].items():
         e, est = ev["errors"], ev["reference_error_estimate"]
-        order = "-" if ev["order"] is None else str(ev["order"])
+        order = "-" if ev["order"] is None else f"{ev['order']:g}" if isinstance(ev["order"], int) else f"{ev['order']:.2f}"
         lines.append(f"| {what} | {ev['run']}: {ev['how']} | {_pct(e['lame']['rel_l2'])} / "
                      f"{_pct(e['catheter']['rel_l2'])} | {order} | {_pct(est['lame'])} / {_pct(est['catheter'])} |")
         worst = max(worst, (max(est.values()), what))

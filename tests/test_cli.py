@@ -252,7 +252,7 @@ def test_healthy_runs_the_fronts_default_on_the_eps_mesh(calls, capsys):
         assert cli.main(argv) == 0
         err = _err_lines(capsys)
         assert calls[-1][1]["preset"] == preset, argv
-        assert err[-1].startswith(f"colontwin: healthy: preset {preset}, driver fmpy, 60 s coupled (H = 0.1 s)")
+        assert err[-1].startswith(f"colontwin: healthy: preset {preset}, driver fmpy, 60 s coupled (H = 0.05 s)")
     assert cli.main(["run", "healthy", "--quick", "--set", "ep.mesh_preset=fine"]) == 0
     err = _err_lines(capsys)
     assert calls[-1][1]["preset"] == "fine"

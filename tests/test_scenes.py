@@ -133,9 +133,9 @@ def test_healthy_is_the_section_and_healthy_3d_the_same_tube_in_3d():
     from colontwin.twin.specs import ep_preset, run_preset
 
     h, h3 = scenes.load("healthy"), scenes.load("healthy_3d")
-    assert (h.mechanics.model, h.ep.mesh_preset, h.run.H, h.ep.dt) == ("axisymmetric", "axial", 0.1, 0.025)
+    assert (h.mechanics.model, h.ep.mesh_preset, h.run.H, h.ep.dt) == ("axisymmetric", "axial", 0.05, 0.025)
     assert (h3.mechanics.model, h3.ep.mesh_preset, h3.run.H) == ("full", "same", 0.4)
-    assert h.validate_run() == []  # H = 4 dt with max_halvings = 0: no warning
+    assert h.validate_run() == []  # H = 2 dt with max_halvings = 0: no warning
     for name in ("ep", "mechanics", "patch", "lumen", "run"):
         a, b = h.section(name).as_dict(), h3.section(name).as_dict()
         differ = {k for k in a if a[k] != b[k]}
