@@ -37,9 +37,9 @@ from report import write_section  # noqa: E402
 
 from colontwin.fibres import compute_fibres  # noqa: E402
 from colontwin.geometry import build_preset  # noqa: E402
-from colontwin.manometry import Manometry, sensor_z  # noqa: E402
+from colontwin.manometry import AxisymmetricSensors, Manometry, sensor_z  # noqa: E402
 from colontwin.mechanics import MechanicsSolver  # noqa: E402
-from colontwin.mechanics.axisymmetric import AxisymmetricSensors, AxisymmetricSolver  # noqa: E402
+from colontwin.mechanics.axisymmetric import AxisymmetricSolver  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 HEALTHY = {"patch_enabled": False, "element": "P2P1"}
@@ -72,7 +72,7 @@ class _FromMesh:
     def __init__(self, preset: str, nodes: np.ndarray):
         from dolfinx import fem
 
-        from colontwin.mechanics.axisymmetric import SectionSampler
+        from colontwin.transfer import SectionSampler
 
         V3 = fem.functionspace(build_preset(preset).mesh, ("Lagrange", 1))
         self.z3 = V3.tabulate_dof_coordinates()[:, 2]

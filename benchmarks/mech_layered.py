@@ -78,13 +78,13 @@ def run_one(kind: str, spec: str, steps: int) -> dict:
     import dolfinx_solver  # noqa: F401
 
     from colontwin.lumen import cell_centres
-    from colontwin.manometry import Manometry, RingSensors, sensor_z
+    from colontwin.manometry import AxisymmetricSensors, Manometry, RingSensors, sensor_z
     from colontwin.parameters import LUMEN
 
     z_st = cell_centres(L, LUMEN["n_profile"].default)
     t0 = time.perf_counter()
     if kind == "section":
-        from colontwin.mechanics.axisymmetric import AxisymmetricSensors, AxisymmetricSolver
+        from colontwin.mechanics.axisymmetric import AxisymmetricSolver
 
         n_r, n_z = (int(v) for v in spec.split(",")) if "," in spec else (int(spec), 100 * int(spec))
         s = AxisymmetricSolver(HEALTHY, r_inner=RI, r_outer=RO, length=L, n_r=n_r, n_z=n_z)

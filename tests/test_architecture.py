@@ -25,10 +25,11 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src" / "colontwin"
 COLON = ("geometry", "geometry_layered", "fibres", "ep", "mechanics", "manometry", "lumen", "parameters", "sampling",
-         "scenes", "coupling", "twin", "export", "cli", "cli_parser", "check", "compare", "sweep")
+         "transfer", "scenes", "coupling", "twin", "export", "cli", "cli_parser", "check", "compare", "sweep")
 
 #: the layers by top-level name under colontwin (``paths``, ``mpi`` and ``errors`` sit below them all)
-PHYSICS = ("geometry", "geometry_layered", "fibres", "ep", "mechanics", "lumen", "manometry", "parameters", "sampling")
+PHYSICS = ("geometry", "geometry_layered", "fibres", "ep", "mechanics", "lumen", "manometry", "parameters", "sampling",
+           "transfer")
 FACE = ("cli", "cli_parser", "check", "compare", "sweep", "export")
 #: below every layer: import nothing of colontwin
 BASE = ("paths", "mpi", "errors")

@@ -228,7 +228,7 @@ def test_component_revolves_the_section():
         comp.step(0.0, 0.4)
         sec = comp.mech.nodes()
         zg = np.linspace(0.0, L_WAVE, 13)  # the tube's z levels: P1 of a z-only field is linear in z between them
-        assert np.allclose(comp._u_s(band(Xd[:, 2])), np.interp(sec[:, 1], zg, band(zg)), atol=1e-12)
+        assert np.allclose(comp._u_s(comp.blocks["u_s"]), np.interp(sec[:, 1], zg, band(zg)), atol=1e-12)
         d = comp.blocks["displacement"].reshape(-1, 3)[comp.perm]  # dof order
         R = np.hypot(Xd[:, 0], Xd[:, 1])
         u_t = (-d[:, 0] * Xd[:, 1] + d[:, 1] * Xd[:, 0]) / R

@@ -3,6 +3,7 @@
 ``Manometry(mechanics, z, inner_radius, outer_radius).measure()`` gives per sensor the intraluminal pressure
 p_sensor = sigma_c (r_o^2 - r_i^2)/(r_o^2 + r_i^2) (kPa) from the ring-averaged circumferential Cauchy stress at the
 inner wall and the deformed ring-averaged radii (cm). Sensor positions: :func:`sensor_z` (``N_SENSORS`` = 36 rings).
+The one sensor interface of the wall (3-D rings, the section) and the catheter: :mod:`.sensor_interface`.
 """
 
 from __future__ import annotations
@@ -10,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from colontwin.manometry.lame import lame_pressure, lame_sigma_c
-from colontwin.manometry.sensors import N_SENSORS, RingSensors, ring_radius, sensor_z
+from colontwin.manometry.sensor_interface import WALL_OUTPUTS, Catheter, Sensors, WallSensors
+from colontwin.manometry.sensors import N_SENSORS, AxisymmetricSensors, RingSensors, ring_radius, sensor_z
 
 
 class Manometry:
@@ -22,9 +24,8 @@ class Manometry:
 
     def measure(self) -> dict:
         """{"p_sensor" (kPa), "r_inner", "r_outer" (cm, deformed, ring-averaged), "sigma_c" (kPa)}, each (len(z),)."""
-        r_i, r_o = self.sensors.radii()
-        sigma_c = self.sensors.sigma_c()
-        return {"p_sensor": lame_pressure(sigma_c, r_i, r_o), "r_inner": r_i, "r_outer": r_o, "sigma_c": sigma_c}
+        return self.sensors.measure()
 
 
-__all__ = ["Manometry", "N_SENSORS", "RingSensors", "lame_pressure", "lame_sigma_c", "ring_radius", "sensor_z"]
+__all__ = ["WALL_OUTPUTS", "AxisymmetricSensors", "Catheter", "Manometry", "N_SENSORS", "RingSensors", "Sensors",
+           "WallSensors", "lame_pressure", "lame_sigma_c", "ring_radius", "sensor_z"]

@@ -1,4 +1,6 @@
-"""Ring sensors: deformed inner/outer radii and the circumferential Cauchy stress at the inner wall.
+"""The wall's sensors (:class:`colontwin.manometry.sensor_interface.WallSensors`) of both mechanics models: the 3-D
+rings (:class:`RingSensors`) and the (r, z) section's points (:class:`AxisymmetricSensors`): deformed inner/outer
+radii and the circumferential Cauchy stress at the inner wall, hence Lame's p_i and the rest-zeroed r_profile.
 
 Each sensor k at axial position z_k is a ring of ``n_theta`` material points on the reference inner surface
 (r = r_i) and one on the outer surface (r = r_o). From the displacement u the deformed points x = X + u(X) give the
@@ -22,6 +24,7 @@ import numpy as np
 import ufl
 from dolfinx import fem
 
+from colontwin.manometry.sensor_interface import WallSensors
 from colontwin.sampling import PointSampler, ring_points
 
 #: HRM sensors along the catheter (the paper's 36).
@@ -56,9 +59,10 @@ def circumferential_stress(F, sigma, mesh):
     return ufl.dot(a, sigma * a) / ufl.dot(a, a)
 
 
-class RingSensors:
+class RingSensors(WallSensors):
     """Rings at axial positions ``z`` (cm) on the reference radii ``r_inner``, ``r_outer`` (cm) of a solver with
-    attributes V_u, u, F, sigma, mesh (a :class:`colontwin.mechanics.MechanicsSolver`)."""
+    attributes V_u, u, F, sigma, mesh (a :class:`colontwin.mechanics.MechanicsSolver`); the rest state (for
+    :meth:`r_profile`) is the solver's state when the rings are built."""
 
     def __init__(self, mechanics, z: np.ndarray, r_inner: float, r_outer: float, n_theta: int = 32):
         if not 0 < r_inner < r_outer:
@@ -67,6 +71,7 @@ class RingSensors:
             raise ValueError("n_theta must be >= 3")
         self.mech = mechanics
         self.z = np.asarray(z, dtype=float)
+        self.r_ref = (float(r_inner), float(r_outer))
         self.X_in = ring_points(self.z, r_inner, n_theta)
         self.X_out = ring_points(self.z, r_outer, n_theta)
         self._sample_in = PointSampler(mechanics.V_u, self.X_in)
@@ -76,6 +81,7 @@ class RingSensors:
         self._sig_expr = fem.Expression(circumferential_stress(mechanics.F, mechanics.sigma, mechanics.mesh),
                                         D1.element.interpolation_points)
         self._sample_sig = PointSampler(D1, self.X_in)
+        self._zero()
 
     def radii(self) -> tuple[np.ndarray, np.ndarray]:
         """(r_inner, r_outer) (cm), deformed, ring-averaged, each (len(z),)."""
@@ -86,3 +92,40 @@ class RingSensors:
         """Ring-averaged circumferential Cauchy stress at the inner wall (kPa), (len(z),)."""
         self._sig.interpolate(self._sig_expr)
         return self._sample_sig(self._sig).mean(axis=-1)
+
+
+class AxisymmetricSensors(WallSensors):
+    """HRM outputs of a :class:`colontwin.mechanics.axisymmetric.AxisymmetricSolver` at axial positions ``z`` (cm):
+    the material points (r_inner, z) and (r_outer, z) of the reference section (default radii: the solver's). Same
+    definitions as the 3-D rings (:class:`RingSensors`): deformed radii R + u_r, and sigma_c = sigma_theta-theta (the
+    circumferential direction is e_theta exactly) sampled at the inner wall from its DG1 interpolant (at a cell
+    boundary: the mean of the two sides)."""
+
+    def __init__(self, mechanics, z: np.ndarray, r_inner: float | None = None, r_outer: float | None = None):
+        self.mech = mechanics
+        self.z = np.atleast_1d(np.asarray(z, dtype=float))
+        ri = mechanics.r_inner if r_inner is None else float(r_inner)
+        ro = mechanics.r_outer if r_outer is None else float(r_outer)
+        self.r_ref = (ri, ro)
+        pts = lambda r: np.stack([np.full_like(self.z, r), self.z, np.zeros_like(self.z)], axis=-1)  # noqa: E731
+        self._in, self._out = PointSampler(mechanics.V_u, pts(ri)), PointSampler(mechanics.V_u, pts(ro))
+        D1 = fem.functionspace(mechanics.mesh, ("DG", 1))
+        self._sig = fem.Function(D1, name="sigma_c")
+        self._sig_expr = fem.Expression(mechanics.sigma[1, 1], D1.element.interpolation_points)
+        # sigma_c is discontinuous across cells: at a sensor on a cell boundary (a vertex of the inner edge) the
+        # mean of the two one-sided values z -+ delta, elsewhere the value of the containing cell
+        delta = 1e-9 * max(mechanics.length, 1.0)
+        side = lambda dz: np.stack([np.full_like(self.z, ri), np.clip(self.z + dz, 0.0, mechanics.length),  # noqa: E731
+                                    np.zeros_like(self.z)], axis=-1)
+        self._sample_sig = [PointSampler(D1, side(-delta)), PointSampler(D1, side(delta))]
+        self._zero()
+
+    def radii(self) -> tuple[np.ndarray, np.ndarray]:
+        """(r_inner, r_outer) (cm), deformed, each (len(z),)."""
+        u = self.mech.u
+        return self.r_ref[0] + self._in(u)[:, 0], self.r_ref[1] + self._out(u)[:, 0]
+
+    def sigma_c(self) -> np.ndarray:
+        """Circumferential Cauchy stress at the inner wall (kPa), (len(z),)."""
+        self._sig.interpolate(self._sig_expr)
+        return 0.5 * (self._sample_sig[0](self._sig) + self._sample_sig[1](self._sig))

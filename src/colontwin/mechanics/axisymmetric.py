@@ -15,8 +15,9 @@ This module solves for it on the section [r_i, r_o] x [0, L] (cm; mesh coordinat
   the inner surface R = r_i by Nanson's formula.
 
 :class:`AxisymmetricSolver` is :class:`colontwin.mechanics.MechanicsSolver` (Newton, LU reuse, step cutting, skip
-tests, state) on this model; :class:`AxisymmetricSensors` gives the HRM outputs (r_inner, r_outer, sigma_c,
-p_sensor) and r_profile; :func:`sample_u_s` maps a 3-D u_s field onto the section's P1 nodes.
+tests, state) on this model. Its sensors (HRM outputs and r_profile) are
+:class:`colontwin.manometry.sensors.AxisymmetricSensors`, the 3-D u_s onto its P1 nodes
+:class:`colontwin.transfer.SectionSampler` (both importable from here too).
 docs/model/mechanics.md, 'Axisymmetric model'.
 """
 
@@ -35,13 +36,13 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from colontwin.geometry import TAGS
-from colontwin.manometry.lame import lame_pressure
+from colontwin.manometry.sensors import AxisymmetricSensors  # noqa: F401  (re-exported: its old home)
 from colontwin.mechanics.activation import gamma, ufl_ops
 from colontwin.mechanics.active_strain import active_deformation_gradient
 from colontwin.mechanics.energy import FAMILIES, Material, cauchy, fibre_directions, first_piola
 from colontwin.mechanics.model import MechanicsModel, constant_names
 from colontwin.mechanics.solver import MechanicsSolver
-from colontwin.sampling import PointSampler
+from colontwin.transfer import SectionSampler, sample_u_s  # noqa: F401  (re-exported: their old home)
 
 #: quadrature degree of the section's forms when ``quadrature_degree`` is 0 (the 3-D reference's; cheap in 2-D)
 DEFAULT_QUADRATURE = 4
@@ -205,7 +206,7 @@ class AxisymmetricSolver(MechanicsSolver):
     0 <= Z <= length (cm), n_r x n_z crossed rectangles (or the given ``mesh`` and ``facet_tags`` of
     :func:`section_mesh`; n_z default: square cells). ``params``: MECHANICS and PATCH keys as for the 3-D solver (patch_enabled must be false);
     further keywords (solver settings, ``quadrature_degree``, ``lumen_load``, ``ends``) as there. ``solve(u_s)``
-    takes u_s at the section's P1 nodes (V_us dof order; :func:`sample_u_s`)."""
+    takes u_s at the section's P1 nodes (V_us dof order; :func:`colontwin.transfer.sample_u_s`)."""
 
     model_class = AxisymmetricModel
 
@@ -231,102 +232,3 @@ class AxisymmetricSolver(MechanicsSolver):
     def nodes(self) -> np.ndarray:
         """(n, 2) reference (R, Z) (cm) of the section's P1 nodes (V_us dof order, owned)."""
         return self.V_us.tabulate_dof_coordinates()[: self.V_us.dofmap.index_map.size_local, :2].copy()
-
-
-class AxisymmetricSensors:
-    """HRM outputs of an :class:`AxisymmetricSolver` at axial positions ``z`` (cm): the material points (r_inner, z)
-    and (r_outer, z) of the reference section. Same definitions as the 3-D rings
-    (:class:`colontwin.manometry.RingSensors`): deformed radii R + u_r, and sigma_c = sigma_theta-theta (the
-    circumferential direction is e_theta exactly) sampled at the inner wall from its DG1 interpolant (at a cell
-    boundary: the mean of the two sides)."""
-
-    def __init__(self, mechanics: AxisymmetricSolver, z: np.ndarray, r_inner: float | None = None,
-                 r_outer: float | None = None):
-        self.mech = mechanics
-        self.z = np.atleast_1d(np.asarray(z, dtype=float))
-        ri = mechanics.r_inner if r_inner is None else float(r_inner)
-        ro = mechanics.r_outer if r_outer is None else float(r_outer)
-        self.r_ref = (ri, ro)
-        pts = lambda r: np.stack([np.full_like(self.z, r), self.z, np.zeros_like(self.z)], axis=-1)  # noqa: E731
-        self._in, self._out = PointSampler(mechanics.V_u, pts(ri)), PointSampler(mechanics.V_u, pts(ro))
-        D1 = fem.functionspace(mechanics.mesh, ("DG", 1))
-        self._sig = fem.Function(D1, name="sigma_c")
-        self._sig_expr = fem.Expression(mechanics.sigma[1, 1], D1.element.interpolation_points)
-        # sigma_c is discontinuous across cells: at a sensor on a cell boundary (a vertex of the inner edge) the
-        # mean of the two one-sided values z -+ delta, elsewhere the value of the containing cell
-        delta = 1e-9 * max(mechanics.length, 1.0)
-        side = lambda dz: np.stack([np.full_like(self.z, ri), np.clip(self.z + dz, 0.0, mechanics.length),  # noqa: E731
-                                    np.zeros_like(self.z)], axis=-1)
-        self._sample_sig = [PointSampler(D1, side(-delta)), PointSampler(D1, side(delta))]
-
-    def radii(self) -> tuple[np.ndarray, np.ndarray]:
-        """(r_inner, r_outer) (cm), deformed, each (len(z),)."""
-        u = self.mech.u
-        return self.r_ref[0] + self._in(u)[:, 0], self.r_ref[1] + self._out(u)[:, 0]
-
-    def sigma_c(self) -> np.ndarray:
-        """Circumferential Cauchy stress at the inner wall (kPa), (len(z),)."""
-        self._sig.interpolate(self._sig_expr)
-        return 0.5 * (self._sample_sig[0](self._sig) + self._sample_sig[1](self._sig))
-
-    def measure(self) -> dict:
-        """{"p_sensor" (kPa, Lame), "r_inner", "r_outer" (cm), "sigma_c" (kPa)}, each (len(z),)."""
-        r_i, r_o = self.radii()
-        s = self.sigma_c()
-        return {"p_sensor": lame_pressure(s, r_i, r_o), "r_inner": r_i, "r_outer": r_o, "sigma_c": s}
-
-    def r_profile(self) -> np.ndarray:
-        """Deformed inner radius (cm) at the positions ``z`` (the lumen stations when built with them)."""
-        return self.radii()[0]
-
-
-def sample_u_s(V_us3d, u_s3d, nodes: np.ndarray, mode: str = "ring", n_theta: int = 32) -> np.ndarray:
-    """u_s (dimensionless) of a 3-D field (``u_s3d``: a Function or local array on the P1 space ``V_us3d`` of a tube
-    around the z axis) at the section's ``nodes`` (R, Z) (cm; :meth:`AxisymmetricSolver.nodes`): the ring mean over
-    ``n_theta`` equispaced angles (``mode`` 'ring') or the value at theta = 0 ('theta0'). Builds the sampling
-    matrix each call; keep a :class:`SectionSampler` for repeated use."""
-    return SectionSampler(V_us3d, nodes, mode, n_theta)(u_s3d)
-
-
-class SectionSampler:
-    """:func:`sample_u_s` as one sparse matrix (section nodes x 3-D P1 dofs), built once.
-
-    The P1 field is evaluated linearly in the straight tetrahedron on each cell's vertices (its dofs): on curved
-    cells this differs from the curved-cell interpolant by the geometry's O(h^2), and it is ~50x cheaper to locate
-    (colontwin.sampling.PointSampler pulls every point back through the curved map: 40 s for the quick mesh's
-    ~10^5 ring points). Each point takes the candidate cell (the 12 nearest cell centroids) it lies in, or the one
-    it is least outside of (points on the true cylinder just outside the faceted wall): extrapolated linearly."""
-
-    def __init__(self, V_us3d, nodes: np.ndarray, mode: str = "ring", n_theta: int = 32, candidates: int = 12):
-        from scipy.sparse import csr_matrix
-        from scipy.spatial import cKDTree
-
-        if mode not in ("ring", "theta0"):
-            raise ValueError(f"mode must be 'ring' or 'theta0', got {mode!r}")
-        if V_us3d.mesh.comm.size != 1:
-            raise NotImplementedError("SectionSampler is serial")
-        nodes = np.asarray(nodes, dtype=float)
-        n_th = n_theta if mode == "ring" else 1
-        th = 2.0 * np.pi * np.arange(n_th) / n_theta
-        R, Z = nodes[:, 0:1], nodes[:, 1:2]
-        pts = np.stack([R * np.cos(th), R * np.sin(th), np.broadcast_to(Z, (len(nodes), n_th))], axis=-1)
-        pts = pts.reshape(-1, 3)
-        cell_dofs = V_us3d.dofmap.list  # (n_cells, 4): the P1 dofs are the vertices
-        Xc = V_us3d.tabulate_dof_coordinates()[cell_dofs]  # (n_cells, 4, 3)
-        T = np.transpose(Xc[:, 1:] - Xc[:, :1], (0, 2, 1))  # (n_cells, 3, 3)
-        Tinv = np.linalg.inv(T)
-        k = min(candidates, len(Xc))
-        _, cand = cKDTree(Xc.mean(axis=1)).query(pts, k=k)
-        cand = cand.reshape(len(pts), k)
-        lam = np.einsum("pkij,pkj->pki", Tinv[cand], pts[:, None, :] - Xc[cand, 0])  # (npts, k, 3)
-        bary = np.concatenate([1.0 - lam.sum(axis=-1, keepdims=True), lam], axis=-1)  # (npts, k, 4)
-        best = np.argmax(bary.min(axis=-1), axis=1)  # inside: min >= 0; else the least outside
-        w = bary[np.arange(len(pts)), best]  # (npts, 4)
-        cols = cell_dofs[cand[np.arange(len(pts)), best]]
-        rows = np.repeat(np.arange(len(nodes)), n_th * 4)
-        n_dofs = V_us3d.dofmap.index_map.size_local + V_us3d.dofmap.index_map.num_ghosts
-        self.matrix = csr_matrix((w.ravel() / n_th, (rows, cols.ravel())), shape=(len(nodes), n_dofs))
-
-    def __call__(self, u_s3d) -> np.ndarray:
-        arr = u_s3d.x.array if isinstance(u_s3d, fem.Function) else np.asarray(u_s3d, dtype=float)
-        return self.matrix @ arr

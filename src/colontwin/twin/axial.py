@@ -26,6 +26,7 @@ import numpy as np
 
 from colontwin.errors import SceneError
 from colontwin.fmi.component import BlockComponent
+from colontwin.transfer import axial_interpolation as interpolation  # the P1 interpolant in z (its old name here)
 
 #: the EP mesh preset that selects the axial EP
 AXIAL = "axial"
@@ -34,20 +35,6 @@ AXIAL = "axial"
 def axial_nodes(length: float, cells: int) -> np.ndarray:
     """The z (cm) of the ``cells + 1`` equispaced nodes of the axial EP mesh on [0, length]."""
     return np.linspace(0.0, float(length), int(cells) + 1)
-
-
-def interpolation(z_nodes: np.ndarray, z: np.ndarray):
-    """Sparse matrix (len(z) x len(z_nodes)) evaluating the P1 interpolant of nodal values at increasing ``z_nodes``
-    at the points ``z`` (cm; clipped to the interval)."""
-    import scipy.sparse as sp
-
-    z_nodes, z = np.asarray(z_nodes, dtype=float), np.clip(np.asarray(z, dtype=float), z_nodes[0], z_nodes[-1])
-    k = np.clip(np.searchsorted(z_nodes, z, side="right") - 1, 0, z_nodes.size - 2)
-    w = (z - z_nodes[k]) / (z_nodes[k + 1] - z_nodes[k])
-    rows = np.repeat(np.arange(z.size), 2)
-    cols = np.stack([k, k + 1], axis=1).ravel()
-    vals = np.stack([1.0 - w, w], axis=1).ravel()
-    return sp.csr_matrix((vals, (rows, cols)), shape=(z.size, z_nodes.size))
 
 
 def check_axisymmetric_ep(scene) -> None:

@@ -104,8 +104,8 @@ def ep_component(comm=None, buffers: Mapping[str, np.ndarray] | None = None, *, 
     kw = {"patch_enabled": bool(patch_enabled), "warmup": float(warmup),
           "sensor_z": np.asarray(sensor_z, dtype=float), "buffers": buffers}
     if axial_cells:
+        from colontwin.transfer import node_coordinates, p1_nodes
         from colontwin.twin.axial import AxialEPComponent, axial_nodes
-        from colontwin.twin.transfer import node_coordinates, p1_nodes
 
         geometry = load_geometry(msh)
         V, perm = p1_nodes(geometry)

@@ -12,7 +12,7 @@ mechanics also reads ``p_lumen_profile`` (kPa, the lumen's pressure at the stati
 every component is built, stepped, saved, restored and closed on all K ranks together (each method is collective:
 call it on every rank, in the same order). Every block holds the *full global* block on every rank (all N nodes in
 the global input order, the same values on every rank): a component reads its local owned + ghost dofs from the
-global input blocks (:class:`NodeOrder`) and, after each step, gathers the owned part of each nodal output into the
+global input blocks (:class:`colontwin.transfer.NodeOrder`) and, after each step, gathers the owned part of each nodal output into the
 global block (one ``Allgatherv``); sensor and profile outputs are reduced over the ranks (a point is evaluated by the
 one rank owning its cell, :class:`colontwin.sampling.PointSampler`). So whoever drives the components (the
 in-process loop on every rank, an FMU adapter on its worker group) exchanges whole blocks exactly as on one rank.
@@ -27,51 +27,9 @@ from typing import Any, Mapping
 import numpy as np
 
 from colontwin.fmi.component import Block, BlockComponent, Scalar
+from colontwin.manometry.sensor_interface import WALL_OUTPUTS, Catheter
 from colontwin.manometry.sensors import N_SENSORS
-
-
-def node_permutation(V, n_nodes: int) -> np.ndarray:
-    """perm[dof] = global node index in the exchanged (input) order for every local (owned, then ghost) dof of the
-    P1 space ``V``; checks the global bijection: the owned dofs of all ranks map one-to-one onto the ``n_nodes``
-    nodes and every ghost has its owner's index (collective)."""
-    return NodeOrder(V, n_nodes).perm
-
-
-class NodeOrder:
-    """The P1 space ``V``'s dofs in the global input order of its ``n_nodes`` nodes (collective).
-
-    ``perm[dof]`` (local owned + ghost dofs): the node index (:func:`colontwin.geometry.input_node_order`);
-    ``local(block)`` the local values (owned + ghost, shape (n_local,) or (n_local, bs)) of a global block
-    ((n_nodes,) or (n_nodes * bs,)); ``gather(owned, out)`` writes the owned values of every rank into the global
-    block ``out`` (the same on every rank). RuntimeError when the dofs do not map one-to-one onto the nodes."""
-
-    def __init__(self, V, n_nodes: int):
-        from colontwin.geometry import input_node_order
-        from colontwin.mpi import NodeGather, global_all
-
-        comm = V.mesh.comm
-        imap = V.dofmap.index_map
-        self.perm = np.asarray(input_node_order(V), dtype=np.int64)
-        self.n_owned = int(imap.size_local)
-        ok = imap.size_global == n_nodes and self.perm.size == imap.size_local + imap.num_ghosts
-        try:
-            self._gather = NodeGather(comm, self.perm[: self.n_owned]) if global_all(comm, ok) else None
-        except ValueError:
-            self._gather = None
-        if self._gather is not None and comm.size > 1:  # a ghost carries its owner's index
-            full = self._gather(self.perm[: self.n_owned].astype(float))
-            ok = bool(np.array_equal(full[self.perm], self.perm.astype(float)))
-        if not global_all(comm, ok and self._gather is not None):
-            raise RuntimeError(f"P1 dofs ({imap.size_global} over {comm.size} rank(s)) do not map one-to-one onto "
-                               f"the {n_nodes} mesh nodes")
-
-    def local(self, block: np.ndarray, bs: int = 1) -> np.ndarray:
-        """Local owned + ghost values of the global ``block`` (bs values per node)."""
-        return block[self.perm] if bs == 1 else block.reshape(-1, bs)[self.perm]
-
-    def gather(self, owned: np.ndarray, out: np.ndarray) -> None:
-        """The owned values of every rank ((n_owned,) or (n_owned, bs)) into the global block ``out`` (in place)."""
-        out.reshape(self._gather.n, -1)[:] = self._gather(owned).reshape(self._gather.n, -1)
+from colontwin.transfer import NodeOrder
 
 
 def ep_interface(n_nodes: int, n_u_s: int | None = None) -> list[Block | Scalar]:
@@ -204,6 +162,16 @@ class MechanicsDelegate:
             self.mech.close()
             self.mech = None
 
+    def _publish_sensors(self) -> None:
+        """The wall's readings into the blocks: ``p_sensor``, ``r_inner``, ``r_outer`` of ``self.sensors`` and
+        ``r_profile`` of ``self.profile`` (when there is a lumen), both
+        :class:`colontwin.manometry.sensor_interface.WallSensors` (the rest-state zeroing is theirs)."""
+        m = self.sensors.measure()
+        for name in WALL_OUTPUTS:
+            self.blocks[name][:] = m[name]
+        if self.profile is not None:
+            self.blocks["r_profile"][:] = self.profile.r_profile()
+
 
 class MechanicsComponent(MechanicsDelegate, BlockComponent):
     """Active-strain mechanics (:class:`colontwin.mechanics.MechanicsSolver`) and Lame manometry at ``sensor_z``
@@ -218,7 +186,7 @@ class MechanicsComponent(MechanicsDelegate, BlockComponent):
     def __init__(self, geometry, params: Mapping[str, Any], *, sensor_z: np.ndarray,
                  z_profile: np.ndarray | None = None, lumen_load: bool = False, fibres=None,
                  buffers: Mapping[str, np.ndarray] | None = None):
-        from colontwin.manometry import Manometry, RingSensors
+        from colontwin.manometry import RingSensors
         from colontwin.mechanics import MechanicsSolver
 
         z_profile = np.zeros(0) if z_profile is None else np.asarray(z_profile, dtype=float)
@@ -233,14 +201,11 @@ class MechanicsComponent(MechanicsDelegate, BlockComponent):
                                              (geometry.inner_radius, geometry.outer_radius)), buffers)
         self.nodes = NodeOrder(self.mech.V_us, n)
         self.perm = self.nodes.perm
-        self.manometry = Manometry(self.mech, np.asarray(sensor_z, dtype=float), geometry.inner_radius,
+        # r_profile is zeroed like a catheter at the rest state (the sensors are built before the first solve)
+        self.sensors = RingSensors(self.mech, np.asarray(sensor_z, dtype=float), geometry.inner_radius,
                                    geometry.outer_radius)
         self.profile = (RingSensors(self.mech, z_profile, geometry.inner_radius, geometry.outer_radius)
                         if z_profile.size else None)
-        # r_profile is zeroed like a catheter: the rest state reads the nominal inner radius exactly, so the curved
-        # cells' ~1e-4 cm sampling offset does not enter the lumen's dA/dt as a spurious first-step squeeze
-        self.inner_radius = float(geometry.inner_radius)
-        self._r_rest = self.profile.radii()[0].copy() if self.profile is not None else None
         self._publish()
 
     def equilibrium(self) -> None:
@@ -254,12 +219,7 @@ class MechanicsComponent(MechanicsDelegate, BlockComponent):
 
     def _publish(self) -> None:
         self.nodes.gather(self.mech.displacement_at_nodes(), self.blocks["displacement"])
-        m = self.manometry.measure()
-        for name in ("p_sensor", "r_inner", "r_outer"):
-            self.blocks[name][:] = m[name]
-        if self.profile is not None:
-            self.blocks["r_profile"][:] = self.inner_radius + (self.profile.radii()[0] - self._r_rest)
-
+        self._publish_sensors()
 
 
 class LumenComponent(BlockComponent):
@@ -279,6 +239,8 @@ class LumenComponent(BlockComponent):
         self.z_profile = self.lumen.z
         super().__init__(lumen_interface(self.z_profile.size, r0), buffers)
         self.sensor_z = np.asarray(sensor_z, dtype=float)
+        #: the catheter's reading (p_sensor) of the current lumen (``initialize`` replaces it)
+        self.catheter = Catheter(self.sensor_z, lambda z: self.lumen.pressure_at(z))
         self._publish(None)
 
     def initialize(self) -> None:
@@ -292,7 +254,7 @@ class LumenComponent(BlockComponent):
         self._publish(self.lumen.step(self.blocks["r_profile"], H))
 
     def _publish(self, res) -> None:
-        self.blocks["p_sensor"][:] = self.lumen.pressure_at(self.sensor_z)
+        self.blocks["p_sensor"][:] = self.catheter.measure()["p_sensor"]
         self.blocks["p_profile"][:] = 0.0 if res is None else res.p
         self.blocks["flow"][:] = 0.0 if res is None else res.q
 
@@ -302,5 +264,5 @@ class LumenComponent(BlockComponent):
 
     def set_state(self, state: dict) -> None:
         self.lumen.set_state(state["lumen"])
-        self.blocks["p_sensor"][:] = self.lumen.pressure_at(self.sensor_z)
+        self.blocks["p_sensor"][:] = self.catheter.measure()["p_sensor"]
         self.blocks["p_profile"][:], self.blocks["flow"][:] = state["p_profile"], state["flow"]

@@ -1,16 +1,9 @@
-"""EP on its own mesh: nodal P1 fields moved between two meshes of the same tube, and the EP component that runs
-on a finer geometry preset than the mechanics (``[ep] mesh_preset``, docs/model/coupling.md, 'EP on its own mesh').
+"""EP on its own mesh: the EP component that runs on a finer geometry preset than the mechanics (``[ep]
+mesh_preset``, docs/model/coupling.md, 'EP on its own mesh'), and :func:`ep_component`, the twin's EP for a scene.
 
-:class:`NodeTransfer` evaluates a P1 field of the source mesh at the target mesh's P1 nodes: one sparse matrix,
-built once by :class:`colontwin.sampling.PointSampler` (cell location, the curved cells' pull-back, the basis), so a
-transfer is one sparse matrix-vector product. Both sides are blocks in the meshes' input node order (the exchanged
-order, :func:`colontwin.twin.components.node_permutation`). Target nodes just outside the source's curved cells
-(both meshes approximate the same cylinders) are extrapolated from their closest cell. Serial, like the sampler.
-
-Accuracy: a field linear in the reference coordinates of the source cells is reproduced exactly; a field linear in
-x is reproduced up to the source cells' curvature (P1 on a quadratic geometry is linear in the reference cell, not
-in x): at most |grad f| times the distance between a curved cell and its straight chord, h^2 / (8 R) for an edge of
-length h on a circle of radius R (tests/test_ep_transfer.py states the measured values).
+The nodal P1 fields move between the two meshes of the same tube by :class:`colontwin.transfer.NodeTransfer` (the
+transfers' one home, with its accuracy; ``NodeTransfer``, ``node_coordinates`` and ``p1_nodes`` are importable from
+here too). Both sides are blocks in the meshes' input node order (:func:`colontwin.transfer.node_permutation`).
 """
 
 from __future__ import annotations
@@ -20,58 +13,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from colontwin.fmi.component import BlockComponent
-
-
-def node_coordinates(V, perm: np.ndarray) -> np.ndarray:
-    """Coordinates (n, 3) cm of the P1 nodes of ``V`` in the input order given by ``perm`` (perm[dof] = node)."""
-    x = V.tabulate_dof_coordinates()[: perm.size]
-    out = np.empty_like(x)
-    out[perm] = x
-    return out
-
-
-class NodeTransfer:
-    """Values at the P1 nodes of ``V_to`` (input order ``perm_to``) of a P1 field of ``V_from`` given at its nodes in
-    input order ``perm_from``: ``transfer(values)`` for a scalar block (n_from,), :meth:`vector` for (3 n_from,)."""
-
-    def __init__(self, V_from, perm_from: np.ndarray, V_to, perm_to: np.ndarray):
-        import scipy.sparse as sp
-
-        from colontwin.sampling import PointSampler
-
-        perm_from, perm_to = np.asarray(perm_from), np.asarray(perm_to)
-        sampler = PointSampler(V_from, node_coordinates(V_to, perm_to))
-        n_from = perm_from.size
-        if sampler.matrix[:, n_from:].nnz:
-            raise NotImplementedError("NodeTransfer is serial: the source has ghost nodes")
-        # values at the targets = M @ dof_values, dof_values = block[perm_from]: columns into the input order
-        inverse = np.argsort(perm_from)
-        self.matrix = sp.csr_matrix(sampler.matrix[:, :n_from][:, inverse])
-        self.n_from, self.n_to = n_from, perm_to.size
-
-    def __call__(self, values: np.ndarray) -> np.ndarray:
-        values = np.asarray(values, dtype=float)
-        if values.shape != (self.n_from,):
-            raise ValueError(f"NodeTransfer: expected {self.n_from} nodal values, got shape {values.shape}")
-        return self.matrix @ values
-
-    def vector(self, values: np.ndarray) -> np.ndarray:
-        """A nodal vector field (x y z per node, flat (3 n_from,)) at the target nodes, flat (3 n_to,)."""
-        values = np.asarray(values, dtype=float)
-        if values.size != 3 * self.n_from:
-            raise ValueError(f"NodeTransfer: expected {3 * self.n_from} values (3 per node), got {values.size}")
-        return (self.matrix @ values.reshape(-1, 3)).ravel()
-
-
-def p1_nodes(geometry):
-    """(P1 space, perm) of ``geometry``'s mesh: the space the exchanged node blocks live on."""
-    import dolfinx
-
-    from colontwin.twin.components import node_permutation
-
-    V = dolfinx.fem.functionspace(geometry.mesh, ("Lagrange", 1))
-    n = V.dofmap.index_map.size_local
-    return V, node_permutation(V, n)
+from colontwin.transfer import NodeTransfer, node_coordinates, p1_nodes
 
 
 class TransferredEP(BlockComponent):
