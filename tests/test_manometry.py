@@ -24,6 +24,36 @@ def test_lame_formula():
         lame_pressure(1.0, 3.0, 2.5)
 
 
+def test_one_sensor_interface_zeroes_r_profile_at_rest_and_reads_the_catheter():
+    """WallSensors (the base of the 3-D rings and the section's sensors): Lame's p_sensor from the radii and sigma_c,
+    r_profile zeroed at the reading taken when built; Catheter: the lumen's pressure at the sensors."""
+    from colontwin.manometry import Catheter, Sensors, WallSensors
+
+    class Fake(WallSensors):
+        def __init__(self):
+            self.z, self.r_ref, self.r = np.array([1.0, 2.0]), (RI, RO), np.array([RI + 1e-4, RI - 2e-4])
+            self._zero()
+
+        def radii(self):
+            return self.r, self.r + (RO - RI)
+
+        def sigma_c(self):
+            return np.array([5.0, 6.0])
+
+    f = Fake()
+    assert np.array_equal(f.r_profile(), [RI, RI])  # the rest state reads the nominal inner radius
+    f.r = f.r + 0.01
+    assert np.allclose(f.r_profile(), RI + 0.01, atol=1e-15)
+    m = f.measure()
+    assert set(m) == {"p_sensor", "r_inner", "r_outer", "sigma_c"}
+    assert np.array_equal(m["p_sensor"], lame_pressure(m["sigma_c"], m["r_inner"], m["r_outer"]))
+    state = {"p": 1.0}
+    cath = Catheter([1.0, 3.0], lambda z: state["p"] * z)
+    state["p"] = 2.0  # the reading follows the current state
+    assert np.array_equal(cath.measure()["p_sensor"], [2.0, 6.0])
+    assert isinstance(cath, Sensors) and isinstance(f, Sensors)
+
+
 def test_ring_radius_invariant_to_translation():
     th = np.linspace(0, 2 * np.pi, 16, endpoint=False)
     x = np.stack([2.0 * np.cos(th), 2.0 * np.sin(th), np.zeros_like(th)], axis=-1)

@@ -99,7 +99,7 @@ class AxisymmetricSensors(WallSensors):
     the material points (r_inner, z) and (r_outer, z) of the reference section (default radii: the solver's). Same
     definitions as the 3-D rings (:class:`RingSensors`): deformed radii R + u_r, and sigma_c = sigma_theta-theta (the
     circumferential direction is e_theta exactly) sampled at the inner wall from its DG1 interpolant (at a cell
-    boundary: the mean of the two sides)."""
+    boundary: the mean of the two sides). The rest state (for :meth:`r_profile`) is the solver's state when built."""
 
     def __init__(self, mechanics, z: np.ndarray, r_inner: float | None = None, r_outer: float | None = None):
         self.mech = mechanics
