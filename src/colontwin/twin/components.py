@@ -1,7 +1,7 @@
 """The twin's solvers as block components: what ``fmus/ColonEP.py`` and ``fmus/ColonMechanics.py`` wrap as FMUs and
 what the in-process loop drives directly, so both run the very same code.
 
-Blocks are float64, nodes in the mesh's input order (the gmsh node order of the .msh file, :func:`node_permutation`):
+Blocks are float64, nodes in the mesh's input order (the gmsh node order of the .msh file, :func:`colontwin.transfer.node_permutation`):
 ``u_s[1..N]`` (SMC potential, -), ``displacement[1..3N]`` (cm, x y z per node), per HRM sensor
 (``colontwin.manometry.N_SENSORS``) ``p_sensor`` (kPa), ``r_inner``/``r_outer`` (cm), ``u_s_sensor``/``u_i_sensor``,
 and at the M lumen stations z_profile (cell centres, :func:`colontwin.lumen.cell_centres`) ``r_profile`` (cm, the
