@@ -1,23 +1,24 @@
 """The twin's solvers as block components: what ``fmus/ColonEP.py`` and ``fmus/ColonMechanics.py`` wrap as FMUs and
 what the in-process loop drives directly, so both run the very same code.
 
-Blocks are float64, nodes in the mesh's input order (the gmsh node order of the .msh file, :func:`colontwin.transfer.node_permutation`):
-``u_s[1..N]`` (SMC potential, -), ``displacement[1..3N]`` (cm, x y z per node), per HRM sensor
-(``colontwin.manometry.N_SENSORS``) ``p_sensor`` (kPa), ``r_inner``/``r_outer`` (cm), ``u_s_sensor``/``u_i_sensor``,
-and at the M lumen stations z_profile (cell centres, :func:`colontwin.lumen.cell_centres`) ``r_profile`` (cm, the
-ring-averaged deformed inner radius), ``p_profile`` (kPa) and ``flow`` (cm^3/s); with two-way lumen coupling the
-mechanics also reads ``p_lumen_profile`` (kPa, the lumen's pressure at the stations: a follower load on the wall).
+Blocks are float64, nodes in the mesh's input order (the gmsh node order of the .msh file,
+:func:`colontwin.transfer.node_permutation`): ``u_s[1..N]`` (SMC potential, -), ``displacement[1..3N]`` (cm, x y z
+per node), per HRM sensor (``colontwin.manometry.N_SENSORS``) ``p_sensor`` (kPa), ``r_inner``/``r_outer`` (cm),
+``u_s_sensor``/``u_i_sensor``, and at the M lumen stations z_profile (cell centres,
+:func:`colontwin.lumen.cell_centres`) ``r_profile`` (cm, the ring-averaged deformed inner radius), ``p_profile``
+(kPa) and ``flow`` (cm^3/s); with two-way lumen coupling the mechanics also reads ``p_lumen_profile`` (kPa, the
+lumen's pressure at the stations: a follower load on the wall).
 
 **Parallel contract** (the mesh distributed over the K ranks of its communicator, e.g. under ``mpiexec -n K``):
 every component is built, stepped, saved, restored and closed on all K ranks together (each method is collective:
 call it on every rank, in the same order). Every block holds the *full global* block on every rank (all N nodes in
 the global input order, the same values on every rank): a component reads its local owned + ghost dofs from the
-global input blocks (:class:`colontwin.transfer.NodeOrder`) and, after each step, gathers the owned part of each nodal output into the
-global block (one ``Allgatherv``); sensor and profile outputs are reduced over the ranks (a point is evaluated by the
-one rank owning its cell, :class:`colontwin.sampling.PointSampler`). So whoever drives the components (the
-in-process loop on every rank, an FMU adapter on its worker group) exchanges whole blocks exactly as on one rank.
-``get_state``/``set_state`` are this rank's part of the solver state (local arrays: restore on the same ranks and
-partition). The lumen (1-D) holds no mesh and runs redundantly on every rank.
+global input blocks (:class:`colontwin.transfer.NodeOrder`) and, after each step, gathers the owned part of each
+nodal output into the global block (one ``Allgatherv``); sensor and profile outputs are reduced over the ranks (a
+point is evaluated by the one rank owning its cell, :class:`colontwin.sampling.PointSampler`). So whoever drives the
+components (the in-process loop on every rank, an FMU adapter on its worker group) exchanges whole blocks exactly as
+on one rank. ``get_state``/``set_state`` are this rank's part of the solver state (local arrays: restore on the same
+ranks and partition). The lumen (1-D) holds no mesh and runs redundantly on every rank.
 """
 
 from __future__ import annotations
