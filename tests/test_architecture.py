@@ -6,8 +6,8 @@ cycles, lint clean.
 * The layer rules, on every import (module level and inside functions): physics (:data:`PHYSICS`) imports none of
   coupling, the twin, scenes, fmi or the face; the twin (``colontwin.twin`` and the adapters ``fmus/*.py``) does not
   import scenes; coupling imports nothing of the face (:data:`FACE`) and of physics only what its run pipeline
-  needs (:data:`COUPLING_PHYSICS`, each with its reason); ``paths``, ``mpi`` and ``errors`` import nothing of
-  colontwin.
+  needs (:data:`COUPLING_PHYSICS`, each with its reason); the studies (``colontwin.studies``, no loop) import none
+  of coupling, the twin, fmi or the face; ``paths``, ``mpi`` and ``errors`` import nothing of colontwin.
 * No import cycle among colontwin's modules, counting imports at module level and inside functions.
 * Tests import no benchmark script, only the benchmarks' helper modules (:data:`BENCHMARK_HELPERS`).
 * No module over :data:`MAX_LINES` lines (src, fmus, benchmarks, tools), except those in :data:`LONG_MODULES`.
@@ -25,7 +25,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src" / "colontwin"
 COLON = ("geometry", "geometry_layered", "fibres", "ep", "mechanics", "manometry", "lumen", "parameters", "sampling",
-         "transfer", "scenes", "coupling", "twin", "export", "cli", "cli_parser", "check", "compare", "sweep")
+         "transfer", "scenes", "coupling", "studies", "twin", "export", "cli", "cli_parser", "check", "compare", "sweep")
 
 #: the layers by top-level name under colontwin (``paths``, ``mpi`` and ``errors`` sit below them all)
 PHYSICS = ("geometry", "geometry_layered", "fibres", "ep", "mechanics", "lumen", "manometry", "parameters", "sampling",
@@ -42,8 +42,6 @@ COUPLING_PHYSICS = {
     "colontwin.lumen.analytic": "the two-way policy's gain and stiffness (tube_two_way_gain, softest_wall_modulus)",
     "colontwin.parameters": "the lumen group's coupling settings (resolve)",
     "colontwin.ep.entrainment": "the EP-only run's entrainment summary",
-    "colontwin.ep.cv_study": "coupling.study, the conduction-velocity study (studies leave coupling: issue 21, item 2)",
-    "colontwin.mechanics.calibration": "coupling.study, the calibration studies (the same)",
 }
 
 
@@ -113,6 +111,14 @@ def test_physics_imports_no_layer_above():
     bad = [f"{m} -> {n}" for m, deps in _graph().items() if _top(m) in PHYSICS for n in sorted(deps)
            if _top(n) in above]
     assert not bad, "physics imports a layer above it: " + "; ".join(bad)
+
+
+def test_studies_import_no_loop():
+    above = ("coupling", "twin", "fmi", *FACE)
+    graph = _graph()
+    assert "colontwin.studies" in graph
+    bad = [f"{m} -> {n}" for m, deps in graph.items() if _top(m) == "studies" for n in sorted(deps) if _top(n) in above]
+    assert not bad, "the studies run their solvers in process, outside the loop: " + "; ".join(bad)
 
 
 def test_the_base_imports_nothing_of_colontwin():

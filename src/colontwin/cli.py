@@ -135,10 +135,10 @@ def _progress(args: argparse.Namespace) -> bool:
 def _runners() -> dict:
     """The one dispatch table: ``[run] mode`` -> the function that runs such a scene (the twin's modes through
     :func:`colontwin.coupling.run_scene`, each study in process through
-    :func:`colontwin.coupling.study.run_study`)."""
+    :func:`colontwin.studies.run_study`)."""
     from colontwin import coupling
-    from colontwin.coupling.study import run_study
     from colontwin.scenes import STUDIES
+    from colontwin.studies import run_study
 
     return {"coupled": coupling.run_scene, "ep_only": coupling.run_scene, **dict.fromkeys(STUDIES, run_study)}
 
@@ -201,7 +201,7 @@ def _report(name: str, out: Path, summary: dict | None) -> int:
     peaks = summary.get("peaks", {})
     nan = float("nan")
     if summary.get("study"):
-        from colontwin.coupling.study import headline
+        from colontwin.studies import headline
 
         print(f"{name}: {headline(summary)}; outputs in {out}/ "
               f"({', '.join(sorted(p.name for p in out.iterdir() if p.suffix in ('.csv', '.png', '.json')))})")

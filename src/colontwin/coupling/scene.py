@@ -134,7 +134,7 @@ def run_scene(scene: Scene, out_dir: str | Path, preset: str = "quick", *, drive
         raise ValueError(f"run.fmu_ranks = {scene.run.fmu_ranks} sets the FMUs' worker groups (the FMI master); the "
                          "in-process driver runs on K ranks under mpiexec -n K")
     if scene.study is not None:  # a study of the paper's appendices: in process, no FMU
-        from colontwin.coupling.study import run_study
+        from colontwin.studies import run_study
 
         _ranks(scene, driver)  # one process only
 

@@ -4,7 +4,7 @@
 :class:`~colontwin.ep.solver.EPSolver` from rest for ``t_end`` s with the given Table 1 parameters (dt included),
 probes u_s at z_a and z_b on the mid-line every step, and returns the CV of the last waves
 (:func:`~colontwin.ep.analysis.conduction_velocity`). Used by the ``conduction_velocity`` scene
-(``colontwin.coupling.study``) and by ``benchmarks/ep_cv.py``. Units: cm, s, cm/s.
+(``colontwin.studies``) and by ``benchmarks/ep_cv.py``. Units: cm, s, cm/s.
 """
 
 from __future__ import annotations

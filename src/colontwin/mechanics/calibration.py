@@ -1,7 +1,7 @@
 """The paper's calibration tests (Appendix B) as plain functions: uniaxial tension of a cube (Table B1 sets, Fig. B1)
 and the inflation of a short tube with clamped ends (Table B2, Fig. B2), each FE next to its semi-analytic curve.
 
-Used by the ``calibration_uniaxial`` and ``calibration_inflation`` scenes (``colontwin.coupling.study``) and by
+Used by the ``calibration_uniaxial`` and ``calibration_inflation`` scenes (``colontwin.studies``) and by
 ``benchmarks/mech_calibration.py``. Stresses and pressures in kPa, lengths in cm, angles in degrees.
 """
 

@@ -5,7 +5,7 @@ A study scene says ``[run] mode = NAME`` with NAME a key of :data:`STUDIES`; its
 it lists (``run_keys``): setting any other section or run key is an error, as is a study section in a scene that
 does not run that study. A key ``quick_KEY`` is the value of ``KEY`` under ``--quick`` (``--preset quick``).
 
-The studies run their solvers in process (no FMU): ``colontwin.coupling.study``. Units as everywhere: cm, s, kPa,
+The studies run their solvers in process (no FMU): ``colontwin.studies``. Units as everywhere: cm, s, kPa,
 degrees.
 """
 

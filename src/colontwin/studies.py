@@ -8,6 +8,9 @@ a study runs in process all the same and logs a note (there is no FMU of a 2-D s
 ``summary.json`` (timings ``setup_s``, ``ep_s`` or ``mechanics_s``, ``io_s``; counters as a coupled run's) are
 written as the study goes: after each N or curve, so a failed study keeps what it measured. No checkpoints (a study
 is minutes), so no ``--resume``. :data:`RUNNERS` is the one table from study name to its runner.
+
+A study is no run of the loop, so it sits outside ``colontwin.coupling`` (it imports none of coupling, the twin or
+the FMI layer); :func:`colontwin.coupling.run_scene` hands a study scene to :func:`run_study`.
 """
 
 from __future__ import annotations
