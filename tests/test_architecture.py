@@ -39,8 +39,7 @@ COUPLING_PHYSICS = {
     "colontwin.manometry": "the sensors' z (sensor_z) the recorder and the EP-only run write at",
     "colontwin.manometry.hrm": "the recorder's HRM maps",
     "colontwin.lumen": "the lumen stations (cell_centres) the recorder writes at",
-    "colontwin.lumen.analytic": "the two-way policy's gain and stiffness (tube_two_way_gain, softest_wall_modulus)",
-    "colontwin.parameters": "the lumen group's coupling settings (resolve)",
+    "colontwin.lumen.two_way": "the lumen's two-way policy (gain, stiffness, omega0, tolerances) the group is made of",
     "colontwin.ep.entrainment": "the EP-only run's entrainment summary",
 }
 

@@ -292,7 +292,7 @@ def test_iterated_pair_matches_the_monolithic_uniform_squeeze():
 
 
 def test_viscosity_beyond_the_limit_is_a_clear_error():
-    from colontwin.coupling.scene import TWO_WAY_LIMIT
+    from colontwin.lumen.two_way import TWO_WAY_LIMIT
 
     # open ends: the squeezed content must leave the 4 cm tube within H; at 1e9 Pa s (estimated gain 3e6) the
     # quasi-Newton iterate overshoots into a wall the mechanics cannot solve: the step fails, clearly
@@ -351,3 +351,24 @@ def test_strong_group_through_the_master_equals_the_in_process_loop(tmp_path):
     assert np.abs(comps[0].get_block("q") - direct["B"]).max() < 1e-10 * np.abs(direct["B"]).max()
     for name in params:
         assert np.array_equal(master[name], direct[name]), name
+
+
+def test_the_two_way_settings_are_the_lumens_policy():
+    """:func:`colontwin.lumen.two_way.two_way_settings`: the softest wall of the mechanics parameters (the patch's
+    when it is softer), omega0 = min(0.1, 1 / (1 + g)) for IQN-ILS, the absolute tolerance summed over the stations,
+    the wall's stiffness given exactly once."""
+    from colontwin.lumen.analytic import tube_two_way_gain
+    from colontwin.lumen.two_way import two_way_settings
+
+    tube = {"H": 0.4, "length": 50.0, "inner_radius": 2.5, "wall_thickness": 0.5}
+    lumen = {"viscosity": 100.0, "acceleration": "iqn-ils", "n_profile": 100, "coupling_atol": 1e-4}
+    soft = two_way_settings(lumen, **tube, mechanics={"mu": 3.0, "mu_patch": 1.0, "patch_enabled": True})
+    assert soft == two_way_settings(lumen, **tube, mu=1.0)
+    assert two_way_settings(lumen, **tube, mechanics={"mu": 3.0, "mu_patch": 1.0, "patch_enabled": False}).mu == 3.0
+    g = tube_two_way_gain(100.0, 0.4, 50.0, 2.5, 0.5, 1.0)
+    assert soft.gain == g and soft.omega0 == min(0.1, 1.0 / (1.0 + g)) and soft.gain_at(0.2) > g
+    assert soft.atol == pytest.approx(1e-4 * 10.0)
+    assert two_way_settings({**lumen, "acceleration": "none"}, **tube, mu=1.0).omega0 == 1.0
+    for both in ({}, {"mu": 1.0, "mechanics": {"mu": 1.0, "mu_patch": 1.0, "patch_enabled": False}}):
+        with pytest.raises(ValueError, match="exactly one"):
+            two_way_settings(lumen, **tube, **both)

@@ -4,7 +4,8 @@
 (components, order, connections and the scene's parameter values) and runs the FMUs of that package through fmpy;
 ``driver="direct"`` runs the same block components (:mod:`colontwin.twin.components`) in process with the same
 links. Both record through one :class:`~colontwin.coupling.recorder.Recorder`. With ``[lumen] coupling =
-'two_way'`` the (ColonMechanics, ColonLumen) pair is the loop's strongly coupled group (:func:`two_way_group`).
+'two_way'`` the (ColonMechanics, ColonLumen) pair is the loop's strongly coupled group (:func:`two_way_group`, its
+settings the lumen's policy, :mod:`colontwin.lumen.two_way`).
 """
 
 from __future__ import annotations
@@ -22,56 +23,29 @@ from colontwin.scenes import Scene
 
 log = logging.getLogger(__name__)
 
-#: The documented convergence limit of the two-way iteration (docs/model/coupling.md, 'Two-way coupling'),
-#: quoted by the error of a step that does not converge.
-TWO_WAY_LIMIT = ("Documented limit (docs/model.md, Coupling, 'Two-way coupling'): with the estimated Gauss-Seidel "
-                 "gain g = 16 eta L^2 / (pi^2 r_i^3 H k), IQN-ILS and Aitken converge up to g ~ 50 and fail from "
-                 "g ~ 100 (50 cm colon: eta / H up to ~250 Pa, e.g. 100 Pa s at H = 0.4 s), plain Gauss-Seidel "
-                 "('none') only for g < 1 (eta / H < 4.7 Pa). Halving H raises g: lower the viscosity, or raise H.")
-
-
 def two_way_group(lumen, *, H: float, length: float, inner_radius: float, wall_thickness: float,
-                  mu: float) -> StrongGroup:
-    """The strongly coupled (ColonMechanics, ColonLumen) group of a two-way run: ``lumen`` the lumen parameters
-    (mapping, defaults for the missing ones), ``H`` the communication step (s), a tube of ``length``,
-    ``inner_radius`` and ``wall_thickness`` (cm) and matrix stiffness ``mu`` (kPa). The iterate is the lumen pressure
-    at the stations (kPa), accelerated as ``acceleration`` says, to ``coupling_tol`` (relative) or ``coupling_atol``
-    (kPa, RMS over the stations) within ``coupling_max_iter`` evaluations. The first update of a step is relaxed by
-    omega0 = 1 / (1 + g) (at most the accelerator's default: IQN-ILS 0.1, Aitken 0.5; 'none' is plain
-    Gauss-Seidel, omega = 1), g the estimated Gauss-Seidel gain of the tube
-    (:func:`colontwin.lumen.analytic.tube_two_way_gain`): a first IQN-ILS update of 0.1 overshoots into an
-    inadmissible wall when g is large (eta = 100 Pa s, H = 0.4 s)."""
-    import math
-
+                  mu: float | None = None, mechanics=None) -> StrongGroup:
+    """The strongly coupled (ColonMechanics, ColonLumen) group of a two-way run: the iteration's settings from the
+    lumen's policy (:func:`colontwin.lumen.two_way.two_way_settings`: ``lumen`` the lumen parameters, ``H`` the
+    communication step in s, the tube in cm, the wall's stiffness ``mu`` in kPa or the softest of the ``mechanics``
+    parameters' walls); the iterate is the lumen pressure at the stations (kPa), accelerated as ``acceleration``
+    says, to ``coupling_tol`` (relative) or ``coupling_atol`` (kPa, RMS over the stations) within
+    ``coupling_max_iter`` evaluations, every step's first update relaxed by omega0 = 1 / (1 + g)."""
     from colontwin.coupling.acceleration import IQNILS, Aitken, Relaxation
-    from colontwin.lumen.analytic import tube_two_way_gain
-    from colontwin.parameters import resolve
+    from colontwin.lumen.two_way import two_way_settings
     from colontwin.twin.specs import TWO_WAY_LINK
 
-    lum = resolve("lumen", lumen)
-
-    def gain_at(H: float) -> float:
-        return tube_two_way_gain(lum.viscosity, H, length, inner_radius, wall_thickness, mu)
-
-    gain = gain_at(H)
-    kinds = {"iqn-ils": (IQNILS, 0.1), "aitken": (Aitken, 0.5), "none": (Relaxation, 1.0)}
-    kind, omega_default = kinds[lum.acceleration]
-    omega0 = omega_default if lum.acceleration == "none" else min(omega_default, 1.0 / (1.0 + gain))
-    atol = float(lum.coupling_atol) * math.sqrt(int(lum.n_profile))
+    settings = two_way_settings(lumen, H=H, length=length, inner_radius=inner_radius, wall_thickness=wall_thickness,
+                                mu=mu, mechanics=mechanics)
+    kind = {"iqn-ils": IQNILS, "aitken": Aitken, "none": Relaxation}[settings.acceleration]
     log.info("two-way lumen coupling: %s, estimated Gauss-Seidel gain %.3g at H = %g s, omega0 = %.3g",
-             lum.acceleration, gain, H, omega0)
+             settings.acceleration, settings.gain, H, settings.omega0)
 
     def accelerator():
-        return kind(tol=float(lum.coupling_tol), max_iter=int(lum.coupling_max_iter), atol=atol, omega0=omega0,
+        return kind(tol=settings.tol, max_iter=settings.max_iter, atol=settings.atol, omega0=settings.omega0,
                     divergence=1e3)
 
-    def describe(H: float, reason: str) -> str:
-        g = gain_at(H)
-        return (f"two-way lumen coupling ({lum.acceleration}) did not converge at viscosity = {lum.viscosity:g} Pa s, "
-                f"H = {H:g} s (estimated gain g = {g:.3g}) within coupling_max_iter = {lum.coupling_max_iter} "
-                f"({reason}). {TWO_WAY_LIMIT}")
-
-    return StrongGroup(("ColonMechanics", "ColonLumen"), Link(*TWO_WAY_LINK), accelerator, describe)
+    return StrongGroup(("ColonMechanics", "ColonLumen"), Link(*TWO_WAY_LINK), accelerator, settings.describe)
 
 
 def inprocess_components(scene: Scene, preset: str = "quick", geometry=None) -> tuple[list, object]:
@@ -211,11 +185,8 @@ def run_scene(scene: Scene, out_dir: str | Path, preset: str = "quick", *, drive
                                  u_s_z=u_s_stations(scene, length))
         strong = None
         if two_way(scene):
-            from colontwin.lumen.analytic import softest_wall_modulus
-
             strong = two_way_group(scene.section("lumen").as_dict(), H=scene.run.H, length=length,
-                                   inner_radius=radius, wall_thickness=wall,
-                                   mu=softest_wall_modulus(scene.mechanics_params()))
+                                   inner_radius=radius, wall_thickness=wall, mechanics=scene.mechanics_params())
         loop = CoupledLoop(components, links, max_halvings=scene.run.max_halvings, stats=rec, strong=strong)
         # the start: the wall in equilibrium with the warmed-up EP, the lumen at rest in that wall (a resumed run
         # takes its states from the checkpoint instead)

@@ -15,7 +15,7 @@
 * ``two_way_gain``: the amplification of plain Gauss-Seidel (wall, then lumen) on the slowest pressure mode of a
   tube with open ends, g = 16 eta L^2 / (pi^2 r^3 H k), with the thick-wall stiffness ``thick_wall_stiffness``
   (docs/model/coupling.md, 'Two-way coupling'); ``tube_two_way_gain`` for the twin's tube, its wall as soft as
-  ``softest_wall_modulus`` says (what the two-way coupling policy, ``colontwin.coupling.scene.two_way_group``, reads).
+  ``softest_wall_modulus`` says (what the two-way coupling policy, ``colontwin.lumen.two_way``, reads).
 """
 
 from __future__ import annotations
