@@ -6,6 +6,7 @@
 * In process: a checkpointed EP-only run resumed from its second-to-last checkpoint gives the same u_s.csv/u_i.csv
   bit for bit (EP's state is all of it).
 * The schema: ``mode`` is validated, and EP alone cannot read a displacement (mechano-electric feedback refused).
+* One pipeline with the coupled twin: a failure while the components are built leaves the failed summary (both).
 """
 
 from __future__ import annotations
@@ -86,3 +87,19 @@ def test_mode_is_validated():
         scenes.load("healthy_3d", {"run": {"mode": "ep"}})
     with pytest.raises(scenes.SceneError, match="mechano_electric_feedback = true"):
         scenes.load("entrainment", {"ep": {"mechano_electric_feedback": True}})
+
+
+@pytest.mark.parametrize("name", ["entrainment", "healthy"])
+def test_a_setup_failure_writes_the_failed_summary_through_the_one_pipeline(tmp_path, name):
+    """EP alone and the coupled twin share one pipeline (:func:`colontwin.coupling.run.run_plan`): a failure while
+    the components are built (here: the FMI master with no FMU folder) leaves a summary saying so, before any
+    step, with the plan's metadata."""
+    from colontwin.coupling import run_scene
+
+    scene = scenes.load(name)
+    with pytest.raises(ValueError, match="fmu_dir"):
+        run_scene(scene, tmp_path, "quick", driver="fmpy", t_end=1.0, progress=False)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["status"] == "failed" and summary["failed_during"] == "setup" and summary["rows"] == 0
+    assert summary["scene"] == name and "fmu_dir" in summary["error"] and summary["driver"] == "fmpy-master"
+    assert ("mode" in summary) == (name == "entrainment") and ("configuration" in summary) == (name == "healthy")

@@ -5,7 +5,9 @@
 * :mod:`.fmpy_backend` - FMUs of an SSP package through fmpy; :mod:`.inprocess` - block components in process;
 * :mod:`.recorder` - hrm.csv, radii.csv, summary.json, the maps; :mod:`.paraview` - the fields for ParaView
   (``--fields``);
-* :mod:`.scene` - :func:`run_scene`: a scene through either backend.
+* :mod:`.run` - the one run pipeline (plan -> components -> backend -> loop -> recorder -> summary);
+  :mod:`.scene` - :func:`run_scene`: a scene through either backend (the coupled twin's plan), :mod:`.ep_scene` -
+  ColonEP alone (its plan and recorder).
 """
 
 from __future__ import annotations

@@ -1,5 +1,6 @@
-"""An EP-only scene (``[run] mode = 'ep_only'``, e.g. ``entrainment``): ColonEP alone through the same loop and
-backends as a coupled run, recording the entrainment of the ICC oscillators.
+"""An EP-only scene (``[run] mode = 'ep_only'``, e.g. ``entrainment``): ColonEP alone through the same run pipeline
+(:func:`colontwin.coupling.run.run_plan`), loop and backends as a coupled run, recording the entrainment of the ICC
+oscillators. :class:`EPPlan` is what differs from the coupled twin's plan, :class:`EPRecorder` its recorder.
 
 Only ColonEP is built and instantiated (:func:`colontwin.twin.specs.slaves`): the SSP package lists it alone, the
 in-process backend makes no mechanics; ``summary.json`` reports ``steps.mechanics_solves == 0`` and the same
@@ -12,35 +13,30 @@ frequency and CV (:mod:`colontwin.ep.entrainment`). Checkpoints and ``--resume``
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
-from colontwin.coupling.loop import CoupledLoop, Stats
-from colontwin.coupling.recorder import _Csv, truncate_rows
+from colontwin.coupling.loop import CoupledLoop
+from colontwin.coupling.recorder import RunRecord, _Csv, truncate_rows
+from colontwin.coupling.run import System, closing
 from colontwin.coupling.system import colon_system
 
 FILES = ("u_s.csv", "u_i.csv")
 
 
-class EPRecorder(Stats):
+class EPRecorder(RunRecord):
     """Writes the outputs of an EP-only run into ``out_dir`` (see the module docstring); ``z``: the sensors (cm);
     ``resume``: a :meth:`checkpoint_state` to continue from."""
 
     def __init__(self, out_dir: str | Path, z: np.ndarray, meta: dict[str, Any], flush_every: int = 100,
                  resume: dict[str, Any] | None = None):
-        super().__init__()
-        self.out = Path(out_dir)
-        self.out.mkdir(parents=True, exist_ok=True)
+        super().__init__(out_dir, meta)
         self.z = np.asarray(z, dtype=float)
-        self.meta = dict(meta)
         self.flush_every = flush_every
-        self.t: list[float] = []
         self.u: dict[str, list[np.ndarray]] = {"u_s": [], "u_i": []}
-        self._t0 = time.perf_counter()
         self.entrainment: dict[str, Any] | None = None
         header = [f"s_{k + 1}" for k in range(self.z.size)]
         at = {name: None for name in FILES}
@@ -53,14 +49,10 @@ class EPRecorder(Stats):
             at = {name: (int(resume["files"][name]), rows) for name in FILES}
         self._files = {name: _Csv(self.out / name, header, resume_at=at[name]) for name in FILES}
         if resume is not None:
-            self.t = [float(v) for v in resume["t"]]
+            self._restore(resume)
             for key in self.u:
                 self.u[key] = list(np.asarray(resume[key], dtype=float).reshape(len(self.t), self.z.size))
-            self.timings.update(resume["timings"])
-            self.steps.update(resume["steps"])
-            self._t0 -= float(resume["wall_s"])
         self.count("mechanics_solves", 0)
-        self.status, self.error = "running", None
         self.write_summary()
 
     def record(self, t: float, u_s: np.ndarray, u_i: np.ndarray) -> None:
@@ -79,19 +71,11 @@ class EPRecorder(Stats):
         n = self.z.size
         return {"rows": len(self.t), "files": {name: f.position() for name, f in self._files.items()},
                 "t": np.array(self.t), **{k: np.array(v, dtype=float).reshape(-1, n) for k, v in self.u.items()},
-                "timings": dict(self.timings), "steps": dict(self.steps), "wall_s": time.perf_counter() - self._t0}
+                **self._state()}
 
     def summary(self) -> dict[str, Any]:
-        return {**self.meta, "status": self.status, "error": self.error,
-                "t_recorded_s": self.t[-1] if self.t else None, "rows": len(self.t),
-                "wall_s": time.perf_counter() - self._t0, "timings": dict(self.timings), "steps": dict(self.steps),
-                "reading": "EP alone (u_s, u_i ring means at the sensors)", "entrainment": self.entrainment,
-                "sensor_z_cm": [float(v) for v in self.z]}
-
-    def write_summary(self) -> None:
-        tmp = self.out / "summary.json.tmp"
-        tmp.write_text(json.dumps(self.summary(), indent=2))
-        tmp.replace(self.out / "summary.json")
+        return {**super().summary(), "reading": "EP alone (u_s, u_i ring means at the sensors)",
+                "entrainment": self.entrainment, "sensor_z_cm": [float(v) for v in self.z]}
 
     def finish(self, status: str = "completed", error: str | None = None, plots: bool = True) -> dict[str, Any]:
         """Close the CSVs; analyse the entrainment (frequency.csv, summary) and draw its figures; write the summary."""
@@ -119,62 +103,56 @@ class EPRecorder(Stats):
         return self.summary()
 
 
-def _inprocess(scene, preset: str):
-    """ColonEP in process on the preset's mesh with the scene's patch: ([stepper], tube length)."""
-    from colontwin.coupling.inprocess import ComponentStepper
-    from colontwin.geometry import build_preset
-    from colontwin.manometry import sensor_z
-    from colontwin.twin.components import EPComponent
-    from colontwin.twin.specs import LABELS
+class EPPlan:
+    """The EP-only run's :class:`~colontwin.coupling.run.Plan` (the arguments of
+    :func:`colontwin.coupling.run_scene`; ``fields`` is refused): ColonEP alone through the FMI master (``driver``
+    'fmpy') or in process ('direct') on the preset's mesh with the scene's patch, no links, recorded by
+    :class:`EPRecorder`."""
 
-    geo = build_preset(preset, patch=scene.patch_spec())
-    ep = EPComponent(geo, scene.ep.as_dict(), patch_enabled=scene.patch.patch_enabled, warmup=scene.run.warmup,
-                     sensor_z=sensor_z(geo.length))
-    return [ComponentStepper("ColonEP", ep, LABELS["ColonEP"])], geo.length
+    def __init__(self, scene, out_dir: str | Path, preset: str, t_end: float, driver: str, fmu_dir, fmus, log: bool,
+                 *, fields: bool = False):
+        if fields:
+            raise ValueError("--fields writes u_s with the displacement; an EP-only scene has no displacement")
+        self.scene, self.out_dir, self.preset, self.t_end, self.driver = scene, Path(out_dir), preset, t_end, driver
+        self.fmu_dir, self.fmus, self.fmi_log = fmu_dir, fmus, log
+        self.meta = {"scene": scene.name, "preset": preset, "driver": "fmpy-master" if driver == "fmpy" else "direct",
+                     "mode": "ep_only", "H_s": scene.run.H, "t_end_s": t_end, "warmup_s": scene.run.warmup}
+        self.label = f"{scene.name} ({self.meta['driver']}, EP alone)"
 
+    def build(self) -> System:
+        if self.driver == "fmpy":
+            system, paths = colon_system(self.scene, self.out_dir, self.preset, self.t_end, self.fmu_dir, self.fmus,
+                                         self.fmi_log)
+            self.meta["fmus"] = paths
+            return System(system.components, [], system.close, float(system.components[0].get("length")))
+        from colontwin.coupling.inprocess import ComponentStepper
+        from colontwin.geometry import build_preset
+        from colontwin.manometry import sensor_z
+        from colontwin.twin.components import EPComponent
+        from colontwin.twin.specs import LABELS
 
-def run_ep_scene(scene, out_dir: str | Path, preset: str = "quick", *, driver: str = "fmpy",
-                 t_end: float | None = None, progress: bool = True, log: bool = False, fields: bool = False,
-                 fmu_dir: str | Path | None = None, fmus: dict[str, str | Path] | None = None, resume=None) -> dict:
-    """:func:`colontwin.coupling.run_scene` for an EP-only scene (same arguments; ``fields`` is refused)."""
-    from colontwin.coupling.checkpoint import Checkpointer, run_info
-    from colontwin.manometry import sensor_z
+        geo = build_preset(self.preset, patch=self.scene.patch_spec())
+        ep = EPComponent(geo, self.scene.ep.as_dict(), patch_enabled=self.scene.patch.patch_enabled,
+                         warmup=self.scene.run.warmup, sensor_z=sensor_z(geo.length))
+        components = [ComponentStepper("ColonEP", ep, LABELS["ColonEP"])]
+        return System(components, [], closing(components), geo.length)
 
-    if fields:
-        raise ValueError("--fields writes u_s with the displacement; an EP-only scene has no displacement")
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    t_end = scene.run.t_end if t_end is None else float(t_end)
-    t_setup = time.perf_counter()
-    meta = {"scene": scene.name, "preset": preset, "driver": "fmpy-master" if driver == "fmpy" else "direct",
-            "mode": "ep_only", "H_s": scene.run.H, "t_end_s": t_end, "warmup_s": scene.run.warmup}
-    if resume is not None:
-        meta["resumed_from"] = {"checkpoint": resume.path.name, "step": resume.step, "t_s": resume.t}
-    checkpoints = Checkpointer(out_dir, scene.run.checkpoint_every, run_info(scene, preset, driver, t_end, fields),
-                               step=0 if resume is None else resume.step)
-    if driver == "fmpy":
-        system, paths = colon_system(scene, out_dir, preset, t_end, fmu_dir, fmus, log)
-        components, close = system.components, system.close
-        length = float(components[0].get("length"))
-        meta["fmus"] = paths
-    else:
-        components, length = _inprocess(scene, preset)
+    def recorder(self, system: System, resume: dict[str, Any] | None) -> EPRecorder:
+        from colontwin.manometry import sensor_z
 
-        def close():
-            for comp in components:
-                comp.close()
-    try:
-        rec = EPRecorder(out_dir, sensor_z(length), meta, resume=None if resume is None else resume.recorder_state())
-    except BaseException:
-        close()
-        raise
-    rec.add_time("setup_s", time.perf_counter() - t_setup)
-    try:
-        loop = CoupledLoop(components, [], max_halvings=scene.run.max_halvings, stats=rec)
-        loop.initialize(exchange=resume is None)
-        if resume is not None:
-            resume.restore(loop)
-        ep, dt = loop.by_name["ColonEP"], float(scene.ep.dt)
+        return EPRecorder(self.out_dir, sensor_z(system.length), self.meta, resume=resume)
+
+    def open(self, system: System) -> list:
+        return []
+
+    def strong(self, system: System) -> None:
+        return None
+
+    def started(self, loop: CoupledLoop, rec: EPRecorder) -> None:
+        pass
+
+    def on_step(self, loop: CoupledLoop, rec: EPRecorder, opened: list) -> Callable[[float, float], None]:
+        ep, dt = loop.by_name["ColonEP"], float(self.scene.ep.dt)
 
         def on_step(t: float, H: float) -> None:
             rec.count("ep_steps", int(round(H / dt)))
@@ -183,11 +161,4 @@ def run_ep_scene(scene, out_dir: str | Path, preset: str = "quick", *, driver: s
             rec.add_time("exchange_s", time.perf_counter() - t0)
             rec.record(t, u_s, u_i)
 
-        loop.run(t_end, scene.run.H, checkpoints.wrap(on_step, loop, rec),
-                 progress=f"{scene.name} ({meta['driver']}, EP alone)" if progress else None)
-    except BaseException as exc:
-        rec.finish("failed", f"{type(exc).__name__}: {exc}")
-        raise
-    finally:
-        close()
-    return rec.finish("completed")
+        return on_step

@@ -119,7 +119,57 @@ def colour_scale(p: np.ndarray) -> dict[str, float]:
     return {"vmin": lo, "vmax": float(max(np.nanmax(body), lo + 1e-3))}
 
 
-class Recorder(Stats):
+class RunRecord(Stats):
+    """What every run's recorder shares (the recorder protocol of :func:`colontwin.coupling.run.run_plan`): the
+    metadata ``meta`` at the head of ``summary.json`` in ``out``, the status and error, the rows' times ``t`` (s), the
+    wall time, and ``summary.json`` rewritten atomically (``write`` False: nothing written, an MPI rank other than
+    0). Subclasses add their readings to :meth:`summary` and their files."""
+
+    def __init__(self, out_dir: str | Path, meta: dict[str, Any], write: bool = True):
+        super().__init__()
+        self.out = Path(out_dir)
+        self.write = bool(write)
+        if self.write:
+            self.out.mkdir(parents=True, exist_ok=True)
+        self.meta = dict(meta)
+        self.t: list[float] = []
+        self._t0 = time.perf_counter()
+        self.status = "running"
+        self.error: str | None = None
+
+    def _restore(self, resume: dict[str, Any]) -> None:
+        """The times, counters, timings and wall time of the run up to its checkpoint."""
+        self.t = [float(v) for v in resume["t"]]
+        self.timings.update(resume["timings"])
+        self.steps.update(resume["steps"])
+        self._t0 -= float(resume["wall_s"])
+
+    def _state(self) -> dict[str, Any]:
+        """The part of :meth:`checkpoint_state` every recorder has (counters, timings, wall time)."""
+        return {"timings": dict(self.timings), "steps": dict(self.steps), "wall_s": time.perf_counter() - self._t0}
+
+    def summary(self) -> dict[str, Any]:
+        return {**self.meta, "status": self.status, "error": self.error,
+                "t_recorded_s": self.t[-1] if self.t else None, "rows": len(self.t),
+                "wall_s": time.perf_counter() - self._t0, "timings": dict(self.timings), "steps": dict(self.steps)}
+
+    def checkpoint_state(self) -> dict[str, Any]:
+        """What a checkpoint needs to resume this recording (:mod:`colontwin.coupling.checkpoint`)."""
+        raise NotImplementedError
+
+    def finish(self, status: str = "completed", error: str | None = None, plots: bool = True) -> dict[str, Any]:
+        """End the recording as ``status`` (with ``error``): close the files, write the final summary, return it."""
+        raise NotImplementedError
+
+    def write_summary(self) -> None:
+        if not self.write:
+            return
+        tmp = self.out / "summary.json.tmp"
+        tmp.write_text(json.dumps(self.summary(), indent=2))
+        tmp.replace(self.out / "summary.json")
+
+
+class Recorder(RunRecord):
     """Writes the outputs of one run into ``out_dir``.
 
     ``hrm.csv``: ``t`` (s) then ``p_1..p_n`` (kPa), one row per communication step: the catheter reading (the
@@ -137,19 +187,12 @@ class Recorder(Stats):
 
     def __init__(self, out_dir: str | Path, z: np.ndarray, meta: dict[str, Any], flush_every: int = 10,
                  z_profile: np.ndarray | None = None, resume: dict[str, Any] | None = None, write: bool = True):
-        super().__init__()
-        self.out = Path(out_dir)
-        self.write = bool(write)
-        if self.write:
-            self.out.mkdir(parents=True, exist_ok=True)
+        super().__init__(out_dir, meta, write)
         csv = _Csv if self.write else _Discard
         self.z = np.asarray(z, dtype=float)
-        self.meta = dict(meta)
-        self.t: list[float] = []
         self.p: list[np.ndarray] = []
         self.p_lame: list[np.ndarray] = []
         self.flush_every = flush_every
-        self._t0 = time.perf_counter()
         n = self.z.size
         sensors = [f"p_{k + 1}" for k in range(n)]
         self.lumen = z_profile is not None
@@ -169,15 +212,10 @@ class Recorder(Stats):
                                    resume_at=at("p_profile.csv"))
             self._files += [self._lame, self._profile, self._p_profile]
         if resume is not None:  # the rows, counters and wall time of the run up to its checkpoint
-            self.t = [float(v) for v in resume["t"]]
+            self._restore(resume)
             self.p = list(np.asarray(resume["p"], dtype=float).reshape(len(self.t), n))
             if self.lumen:
                 self.p_lame = list(np.asarray(resume["p_lame"], dtype=float).reshape(len(self.t), n))
-            self.timings.update(resume["timings"])
-            self.steps.update(resume["steps"])
-            self._t0 -= float(resume["wall_s"])
-        self.status = "running"
-        self.error: str | None = None
         self.write_summary()
 
     def record(self, t: float, p_sensor: np.ndarray, r_inner: np.ndarray, r_outer: np.ndarray, *,
@@ -218,26 +256,16 @@ class Recorder(Stats):
             f.sync()
         return {"rows": len(self.t), "files": {f.path.name: f.position() for f in self._files},
                 "t": np.array(self.t, dtype=float), "p": np.array(self.p, dtype=float).reshape(-1, n),
-                "p_lame": np.array(self.p_lame, dtype=float).reshape(-1, n), "timings": dict(self.timings),
-                "steps": dict(self.steps), "wall_s": time.perf_counter() - self._t0}
+                "p_lame": np.array(self.p_lame, dtype=float).reshape(-1, n), **self._state()}
 
     def summary(self) -> dict[str, Any]:
         p = np.array(self.p) if self.p else np.zeros((0, self.z.size))
-        out = {**self.meta, "status": self.status, "error": self.error, "t_recorded_s": self.t[-1] if self.t else None,
-               "rows": len(self.t), "wall_s": time.perf_counter() - self._t0,
-               "timings": dict(self.timings), "steps": dict(self.steps), "peaks": _peaks(p, self.z),
+        out = {**super().summary(), "peaks": _peaks(p, self.z),
                "reading": "catheter (lumen)" if self.lumen else "Lame (wall stress)",
                "sensor_z_cm": [float(v) for v in self.z]}
         if self.lumen:
             out["peaks_lame"] = _peaks(np.array(self.p_lame) if self.p_lame else np.zeros((0, self.z.size)), self.z)
         return out
-
-    def write_summary(self) -> None:
-        if not self.write:
-            return
-        tmp = self.out / "summary.json.tmp"
-        tmp.write_text(json.dumps(self.summary(), indent=2))
-        tmp.replace(self.out / "summary.json")
 
     def finish(self, status: str = "completed", error: str | None = None, plots: bool = True) -> dict[str, Any]:
         """Close the CSV files, draw ``hrm.png`` and ``traces.png`` (with a lumen also ``hrm_lame.png`` and

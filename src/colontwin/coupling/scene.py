@@ -6,11 +6,14 @@
 links. Both record through one :class:`~colontwin.coupling.recorder.Recorder`. With ``[lumen] coupling =
 'two_way'`` the (ColonMechanics, ColonLumen) pair is the loop's strongly coupled group (:func:`two_way_group`, its
 settings the lumen's policy, :mod:`colontwin.lumen.two_way`).
+
+The coupled twin and an EP-only scene are two plans (:class:`TwinPlan`, :class:`colontwin.coupling.ep_scene.EPPlan`)
+through one pipeline, :func:`colontwin.coupling.run.run_plan`; a study scene runs its study
+(:mod:`colontwin.studies`, no loop).
 """
 
 from __future__ import annotations
 
-import json
 import logging
 import time
 from pathlib import Path
@@ -18,6 +21,7 @@ from typing import Callable
 
 from colontwin.coupling.loop import CoupledLoop, Link, StrongGroup
 from colontwin.coupling.recorder import Recorder
+from colontwin.coupling.run import System, closing
 from colontwin.coupling.system import colon_system
 from colontwin.scenes import Scene
 
@@ -94,13 +98,13 @@ def run_scene(scene: Scene, out_dir: str | Path, preset: str = "quick", *, drive
     ``hrm.csv``, ``radii.csv``, ``summary.json``, the maps, and with ``fields`` u_s and the displacement for
     ParaView (``fields/``). ``driver``: 'fmpy' (FMUs from ``fmus`` or built in ``fmu_dir``) or 'direct'.
     Every ``scene.run.checkpoint_every`` steps a checkpoint goes to ``out_dir/checkpoints``; ``resume`` (a
-    :class:`~colontwin.coupling.checkpoint.Checkpoint`, see ``resume_run``) continues from one.
-    Returns the summary; on failure the summary says so and everything recorded so far stays on disk."""
-    from colontwin.coupling.checkpoint import Checkpointer, run_info
-    from colontwin.coupling.expected import configuration, expected_error
-    from colontwin.lumen import cell_centres
-    from colontwin.manometry import sensor_z
-    from colontwin.twin.specs import ep_only, field_links, has_lumen, n_profile, two_way
+    :class:`~colontwin.coupling.checkpoint.Checkpoint`, see ``resume_run``) continues from one. An EP-only scene
+    runs ColonEP alone (:class:`~colontwin.coupling.ep_scene.EPPlan`), a study scene its study
+    (:func:`colontwin.studies.run_study`). Returns the summary; on failure the summary says so and everything
+    recorded so far stays on disk."""
+    from colontwin.coupling.checkpoint import run_info
+    from colontwin.coupling.run import run_plan
+    from colontwin.twin.specs import ep_only, ep_preset, run_preset
 
     if driver not in ("fmpy", "direct"):
         raise ValueError(f"driver must be 'fmpy' or 'direct', got {driver!r}")
@@ -114,98 +118,96 @@ def run_scene(scene: Scene, out_dir: str | Path, preset: str = "quick", *, drive
 
         return run_study(scene, out_dir, preset, driver=driver, t_end=t_end, progress=progress, log=log,
                          fields=fields, fmu_dir=fmu_dir, fmus=fmus, resume=resume)
-    from colontwin.twin.specs import ep_preset, run_preset
-
     preset = run_preset(scene, preset)  # the section mechanics: the 3-D mesh is the EP's
     ep_mesh = ep_preset(scene, preset) or preset  # refuses another EP mesh where it is not built
     t_end = scene.run.t_end if t_end is None else float(t_end)
     comm = _ranks(scene, driver)
-    root = comm.rank == 0
+    backend = (out_dir, preset, t_end, driver, fmu_dir, fmus, log)
     if ep_only(scene):
-        from colontwin.coupling.ep_scene import run_ep_scene
+        from colontwin.coupling.ep_scene import EPPlan
 
-        return run_ep_scene(scene, out_dir, preset, driver=driver, t_end=t_end, progress=progress, log=log,
-                            fields=fields, fmu_dir=fmu_dir, fmus=fmus, resume=resume)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    t_setup = time.perf_counter()
-    meta = {"scene": scene.name, "preset": preset, "ep_preset": ep_mesh,
-            "driver": "fmpy-master" if driver == "fmpy" else "direct",
-            "H_s": scene.run.H, "t_end_s": t_end, "warmup_s": scene.run.warmup,
-            "mechanics": {k: scene.mechanics.as_dict()[k] for k in ("element", "solver")},
-            "patch": {"enabled": bool(scene.patch.patch_enabled), "center_z": float(scene.patch_spec().center_z),
-                      "r_max": float(scene.patch_spec().r_max)},
-            "lumen": scene.section("lumen").as_dict() if has_lumen(scene) else None,
-            "configuration": configuration(scene, preset, ep_mesh)}
-    meta["expected_error"] = expected_error(meta["configuration"], scene.name)
-    if resume is not None:
-        meta["resumed_from"] = {"checkpoint": resume.path.name, "step": resume.step, "t_s": resume.t}
-    checkpoints = Checkpointer(out_dir, scene.run.checkpoint_every, run_info(scene, preset, driver, t_end, fields),
-                               step=0 if resume is None else resume.step, comm=comm)
-    try:
-        if driver == "fmpy":
-            system, paths = colon_system(scene, out_dir, preset, t_end, fmu_dir, fmus, log)
-            components, links, close = system.components, system.links, system.close
-            msh = Path(components[0].unzipdir) / "resources" / "colon.msh"
-            length = float(components[0].get("length"))
-            radius, wall = (float(components[0].get(name)) for name in ("inner_radius", "wall_thickness"))
-            meta["fmus"] = paths
-        else:
-            components, geo = inprocess_components(scene, preset)
-            links = [Link(*lk) for lk in field_links(scene)]
-            msh, length = geo.msh_path, geo.length
-            radius, wall = geo.inner_radius, geo.wall_thickness
-    except Exception as exc:  # nothing lost on failure: the summary says what failed, before any step
-        if root and resume is None:  # (a resumed run keeps the summary it had)
-            failed = {**meta, "status": "failed", "error": f"{type(exc).__name__}: {exc}", "rows": 0,
-                      "failed_during": "setup", "setup_s": time.perf_counter() - t_setup}
-            (out_dir / "summary.json").write_text(json.dumps(failed, indent=2, default=str) + "\n")
-        raise
-    if driver != "fmpy":
+        plan, comm = EPPlan(scene, *backend, fields=fields), None  # (one process: the checkpoints of one rank)
+    else:
+        plan = TwinPlan(scene, *backend, ep_mesh=ep_mesh, fields=fields, resume=resume, comm=comm)
+    return run_plan(plan, out_dir, checkpoint_every=scene.run.checkpoint_every,
+                    run_info=run_info(scene, preset, driver, t_end, fields), t_end=t_end, H=scene.run.H,
+                    max_halvings=scene.run.max_halvings, resume=resume, comm=comm, progress=progress)
 
-        def close():
-            for comp in components:
-                comp.close()
-    z_profile = cell_centres(length, n_profile(scene)) if has_lumen(scene) else None
-    try:
-        meta["mpi_ranks"] = comm.size
-        rec = Recorder(out_dir, sensor_z(length), meta, z_profile=z_profile,
-                       resume=None if resume is None else resume.recorder_state(), write=root)
-    except BaseException:
-        close()
-        raise
-    rec.add_time("setup_s", time.perf_counter() - t_setup)
-    writer = None
-    try:
-        if fields and root:
-            from colontwin.coupling.paraview import FieldWriter
-            from colontwin.twin.axial import u_s_stations
 
-            writer = FieldWriter(msh, out_dir / ("fields" if resume is None else f"fields_from_step{resume.step}"),
-                                 u_s_z=u_s_stations(scene, length))
-        strong = None
-        if two_way(scene):
-            strong = two_way_group(scene.section("lumen").as_dict(), H=scene.run.H, length=length,
-                                   inner_radius=radius, wall_thickness=wall, mechanics=scene.mechanics_params())
-        loop = CoupledLoop(components, links, max_halvings=scene.run.max_halvings, stats=rec, strong=strong)
-        # the start: the wall in equilibrium with the warmed-up EP, the lumen at rest in that wall (a resumed run
-        # takes its states from the checkpoint instead)
-        loop.initialize(exchange=resume is None)
-        if resume is not None:
-            resume.restore(loop)
-        else:
-            rec.count("startup_newton_iterations", int(loop.by_name["ColonMechanics"].get_scalar("newton_iterations")))
-        on_step = checkpoints.wrap(_twin_recording(loop, rec, scene, writer), loop, rec)
-        loop.run(t_end, scene.run.H, on_step,
-                 progress=f"{scene.name} ({meta['driver']})" if progress and root else None)
-    except BaseException as exc:
-        rec.finish("failed", f"{type(exc).__name__}: {exc}")
-        raise
-    finally:
-        if writer is not None:
-            writer.close()
-        close()
-    return rec.finish("completed")
+class TwinPlan:
+    """The coupled twin's :class:`~colontwin.coupling.run.Plan`: ColonEP, ColonMechanics (and ColonLumen) through
+    the FMI master (``driver`` 'fmpy') or in process ('direct'), recorded by
+    :class:`~colontwin.coupling.recorder.Recorder`; with ``[lumen] coupling = 'two_way'`` the (ColonMechanics,
+    ColonLumen) pair is the loop's strongly coupled group (:func:`two_way_group`)."""
+
+    def __init__(self, scene: Scene, out_dir, preset: str, t_end: float, driver: str, fmu_dir, fmus, log: bool, *,
+                 ep_mesh: str, fields: bool, resume, comm):
+        from colontwin.coupling.expected import configuration, expected_error
+        from colontwin.twin.specs import has_lumen
+
+        self.scene, self.out_dir, self.preset, self.t_end, self.driver = scene, Path(out_dir), preset, t_end, driver
+        self.fmu_dir, self.fmus, self.fmi_log, self.fields, self.resume, self.comm = fmu_dir, fmus, log, fields, resume, comm
+        self.meta = {"scene": scene.name, "preset": preset, "ep_preset": ep_mesh,
+                     "driver": "fmpy-master" if driver == "fmpy" else "direct",
+                     "H_s": scene.run.H, "t_end_s": t_end, "warmup_s": scene.run.warmup,
+                     "mechanics": {k: scene.mechanics.as_dict()[k] for k in ("element", "solver")},
+                     "patch": {"enabled": bool(scene.patch.patch_enabled),
+                               "center_z": float(scene.patch_spec().center_z),
+                               "r_max": float(scene.patch_spec().r_max)},
+                     "lumen": scene.section("lumen").as_dict() if has_lumen(scene) else None,
+                     "configuration": configuration(scene, preset, ep_mesh)}
+        self.meta["expected_error"] = expected_error(self.meta["configuration"], scene.name)
+        self.label = f"{scene.name} ({self.meta['driver']})"
+
+    def build(self) -> System:
+        from colontwin.twin.specs import field_links
+
+        if self.driver == "fmpy":
+            system, paths = colon_system(self.scene, self.out_dir, self.preset, self.t_end, self.fmu_dir, self.fmus,
+                                         self.fmi_log)
+            first = system.components[0]
+            self.meta["fmus"] = paths
+            return System(system.components, system.links, system.close, float(first.get("length")),
+                          float(first.get("inner_radius")), float(first.get("wall_thickness")),
+                          Path(first.unzipdir) / "resources" / "colon.msh")
+        components, geo = inprocess_components(self.scene, self.preset)
+        return System(components, [Link(*lk) for lk in field_links(self.scene)], closing(components), geo.length,
+                      geo.inner_radius, geo.wall_thickness, geo.msh_path)
+
+    def recorder(self, system: System, resume) -> Recorder:
+        from colontwin.lumen import cell_centres
+        from colontwin.manometry import sensor_z
+        from colontwin.twin.specs import has_lumen, n_profile
+
+        z_profile = cell_centres(system.length, n_profile(self.scene)) if has_lumen(self.scene) else None
+        self.meta["mpi_ranks"] = self.comm.size
+        return Recorder(self.out_dir, sensor_z(system.length), self.meta, z_profile=z_profile, resume=resume,
+                        write=self.comm.rank == 0)
+
+    def open(self, system: System) -> list:
+        if not (self.fields and self.comm.rank == 0):
+            return []
+        from colontwin.coupling.paraview import FieldWriter
+        from colontwin.twin.axial import u_s_stations
+
+        resume = self.resume
+        folder = self.out_dir / ("fields" if resume is None else f"fields_from_step{resume.step}")
+        return [FieldWriter(system.msh, folder, u_s_z=u_s_stations(self.scene, system.length))]
+
+    def strong(self, system: System) -> StrongGroup | None:
+        from colontwin.twin.specs import two_way
+
+        if not two_way(self.scene):
+            return None
+        return two_way_group(self.scene.section("lumen").as_dict(), H=self.scene.run.H, length=system.length,
+                             inner_radius=system.inner_radius, wall_thickness=system.wall_thickness,
+                             mechanics=self.scene.mechanics_params())
+
+    def started(self, loop: CoupledLoop, rec: Recorder) -> None:
+        rec.count("startup_newton_iterations", int(loop.by_name["ColonMechanics"].get_scalar("newton_iterations")))
+
+    def on_step(self, loop: CoupledLoop, rec: Recorder, opened: list) -> Callable[[float, float], None]:
+        return _twin_recording(loop, rec, self.scene, opened[0] if opened else None)
 
 
 def serial_reason(scene: Scene, driver: str, k: int) -> str | None:
