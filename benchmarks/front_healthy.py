@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from front_measures import read_map  # noqa: E402
+from front_measures import front_figure, read_map  # noqa: E402
 from report import figure_path, machine, write_part  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -351,31 +351,6 @@ def reading(m: dict, worst: tuple[float, str]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def figure(m: dict) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.4), constrained_layout=True)
-    for ax, key in zip(axes, READINGS):
-        for name, r in m["rows"].items():
-            if name.startswith("ev-"):
-                continue
-            x, y = r["wall_s_per_sim_s"], max(r["errors"][key]["rel_l2"], 1e-4)
-            ax.loglog(x, y, "o", color="C1")
-            ax.annotate(name, (x, y), fontsize=7, xytext=(3, 2), textcoords="offset points")
-            if name == DEFAULT:
-                ax.loglog(x, y, "o", mfc="none", mec="k", ms=13, mew=1.5)
-        ax.axhline(0.05, color="0.6", lw=0.8, ls="--")
-        ax.set_xlabel("wall s per simulated s (2 cores, shared)")
-        ax.set_ylabel("relative L2 error on the 10 Hz grid")
-        ax.set_title(f"{key} reading", fontsize=10)
-        ax.grid(True, which="both", alpha=0.3)
-    fig.savefig(figure_path("front_healthy.png"), dpi=110)
-    plt.close(fig)
-
-
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--run", nargs="*", help="run these (default: all missing) into out/front_healthy")
@@ -396,7 +371,7 @@ def main() -> int:
     write_front(m)
     write_provenance(m)
     md = write_part("front_healthy", report(m))
-    figure(m)
+    front_figure(m["rows"], READINGS, DEFAULT, figure_path("front_healthy.png"))
     log.info("\n%s", md.read_text())
     return 0
 

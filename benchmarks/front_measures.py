@@ -46,3 +46,30 @@ def errors(t: np.ndarray, p: np.ndarray, t_ref: np.ndarray, p_ref: np.ndarray) -
 
 def loop_seconds(summary: dict) -> float:
     return float(sum(summary["timings"].get(k, 0.0) for k in LOOP_KEYS))
+
+
+def front_figure(rows: dict, readings, default: str, path) -> None:
+    """Run time against the rel L2 error on the 10 Hz grid, one panel per reading; ``rows``: name -> a row with
+    ``wall_s_per_sim_s`` and ``errors[reading]['rel_l2']`` (evidence runs ``ev-*`` left out), ``default`` ringed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.4), constrained_layout=True)
+    for ax, key in zip(axes, readings):
+        for name, r in rows.items():
+            if name.startswith("ev-"):
+                continue
+            x, y = r["wall_s_per_sim_s"], max(r["errors"][key]["rel_l2"], 1e-4)
+            ax.loglog(x, y, "o", color="C1")
+            ax.annotate(name, (x, y), fontsize=7, xytext=(3, 2), textcoords="offset points")
+            if name == default:
+                ax.loglog(x, y, "o", mfc="none", mec="k", ms=13, mew=1.5)
+        ax.axhline(0.05, color="0.6", lw=0.8, ls="--")
+        ax.set_xlabel("wall s per simulated s (2 cores, shared)")
+        ax.set_ylabel("relative L2 error on the 10 Hz grid")
+        ax.set_title(f"{key} reading", fontsize=10)
+        ax.grid(True, which="both", alpha=0.3)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -55,6 +55,7 @@ def test_the_reference_lists_every_parameter_with_its_evidence():
         assert p["reference_value"] and p["evidence_run"].startswith("ev-")
         assert p["change"] is not None, f"{p['parameter']}: no evidence run stored"
         for reading, name in (("lame", "hrm_lame.csv"), ("catheter", "hrm.csv")):
-            e = map_errors(*_map(STORE / p["evidence_run"] / name), *_map(REFERENCE / name),
+            base = REFERENCE if p["against"] == "ref" else STORE / p["against"]
+            e = map_errors(*_map(STORE / p["evidence_run"] / name), *_map(base / name),
                            t_skip=FRONT["window_s"][0], t_end=FRONT["window_s"][1], grid=FRONT.get("grid_s"))
             assert e["rel_l2"] == pytest.approx(p["change"][reading], abs=1e-6), (p["parameter"], reading)
