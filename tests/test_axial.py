@@ -88,6 +88,6 @@ def test_fmi_master_equals_the_inprocess_loop_with_the_axial_ep(tmp_path):
     for name in ("hrm.csv", "hrm_lame.csv"):
         a = np.loadtxt(tmp_path / "fmu" / name, delimiter=",", skiprows=1)
         b = np.loadtxt(tmp_path / "direct" / name, delimiter=",", skiprows=1)
-        assert a.shape == b.shape == (4, 37)
+        assert a.shape == b.shape == (round(0.4 / scenes.load("healthy").run.H), 37)
         assert np.abs(b[:, 1:]).max() > 1e-4  # the wall moves: not a comparison of zeros
         assert np.allclose(a, b, rtol=1e-10, atol=1e-12), name
