@@ -46,53 +46,62 @@ DEFAULT = "default"  # `colontwin run healthy`: the catalogue's configuration
 log = logging.getLogger("front_healthy")
 
 #: name -> the overrides of `colontwin run healthy` (section -> key -> value); H in run.H
-_REF = {"mechanics": {"section_cells": 8, "solver": "chord", "quadrature_degree": 4},
-        "ep": {"axial_cells": 6400, "dt": 0.0125}, "run": {"H": 0.025}}
+#: the reference at 100 lumen stations (the first one: the evidence of every other parameter is measured around it)
+_REF100 = {"mechanics": {"section_cells": 8, "solver": "chord", "quadrature_degree": 4},
+           "ep": {"axial_cells": 6400, "dt": 0.0125}, "run": {"H": 0.025}, "lumen": {"n_profile": 100}}
+_REF = {**_REF100, "lumen": {"n_profile": 400}}
 
 
 def _with(section: str, **kv) -> dict:
-    """The reference's overrides with ``kv`` changed in ``section``."""
-    out = {k: dict(v) for k, v in _REF.items()}
+    """The 100-station reference's overrides with ``kv`` changed in ``section``."""
+    out = {k: dict(v) for k, v in _REF100.items()}
     out.setdefault(section, {}).update(kv)
     return out
 
 
+_M100 = {"lumen": {"n_profile": 100}}
 RUNS: dict[str, dict] = {
     "ref": _REF,
+    "ref-np100": _REF100,
     "ev-dt": _with("ep", dt=0.00625),
     "ev-ep": _with("ep", axial_cells=3200),
     "ev-nr": _with("mechanics", section_cells=4),
     "ev-H": _with("run", H=0.05),
     # quadrature and the solver's tolerance: measured around ev-nr (the reference at n_r = 4, a quarter of the cost)
-    "ev-q": {**_with("mechanics", section_cells=4), "mechanics": {**_REF["mechanics"], "section_cells": 4,
-                                                                   "quadrature_degree": 6}},
-    "ev-tol": {**_with("mechanics", section_cells=4), "mechanics": {**_REF["mechanics"], "section_cells": 4,
-                                                                     "solver": "paper"}},
-    "ev-np": _with("lumen", n_profile=200),
+    "ev-q": _with("mechanics", section_cells=4, quadrature_degree=6),
+    "ev-tol": _with("mechanics", section_cells=4, solver="paper"),
+    "ev-np": {**_REF, "lumen": {"n_profile": 800}},
+    "ev-np200": _with("lumen", n_profile=200),
     DEFAULT: {},
-    "H0.1": {"run": {"H": 0.1}},
-    "H0.2": {"run": {"H": 0.2}},
-    # at H = 0.1 s (half the default's mechanics solves): compare their catheter reading with row H0.1's
-    "euler": {"lumen": {"time_scheme": "euler"}, "run": {"H": 0.1}},
-    "nr8": {"mechanics": {"section_cells": 8}, "run": {"H": 0.1}},
-    "q4": {"mechanics": {"quadrature_degree": 4}, "run": {"H": 0.1}},
-    "ax800-dt0.1": {"ep": {"axial_cells": 800, "dt": 0.1}, "run": {"H": 0.1}},
-    "paper-ep": {"ep": {"scheme": "paper", "dt": 0.1}, "run": {"H": 0.1}},
-    "fine3d": {"ep": {"mesh_preset": "fine", "dt": 0.1}, "run": {"H": 0.1}},
-    "epd": {"ep": {"mesh_preset": "default", "dt": 0.1}, "run": {"H": 0.1}},
+    "np100": _M100,
+    # run at 100 lumen stations; the H = 0.1 s variants have half the default's mechanics solves: compare their
+    # catheter reading with row H0.1's
+    "H0.1": {"run": {"H": 0.1}, **_M100},
+    "H0.2": {"run": {"H": 0.2}, **_M100},
+    "euler": {"lumen": {"time_scheme": "euler", "n_profile": 100}, "run": {"H": 0.1}},
+    "nr8": {"mechanics": {"section_cells": 8}, "run": {"H": 0.1}, **_M100},
+    "q4": {"mechanics": {"quadrature_degree": 4}, "run": {"H": 0.1}, **_M100},
+    "ax800-dt0.1": {"ep": {"axial_cells": 800, "dt": 0.1}, "run": {"H": 0.1}, **_M100},
+    "paper-ep": {"ep": {"scheme": "paper", "dt": 0.1}, "run": {"H": 0.1}, **_M100},
+    "fine3d": {"ep": {"mesh_preset": "fine", "dt": 0.1}, "run": {"H": 0.1}, **_M100},
+    "epd": {"ep": {"mesh_preset": "default", "dt": 0.1}, "run": {"H": 0.1}, **_M100},
 }
 #: parameter -> (evidence run, how it differs from the reference, the parameter's order, finer or coarser); the run
 #: is measured against the reference, or against the run named in :data:`BASE`
-BASE = {"ev-q": "ev-nr", "ev-tol": "ev-nr"}
+BASE = {"ev-q": "ev-nr", "ev-tol": "ev-nr", **{n: "ref-np100" for n in ("ev-dt", "ev-ep", "ev-nr", "ev-H", "ev-np200")}}
 EVIDENCE = {
-    "EP time step": ("ev-dt", "EP dt = 0.00625 s (reference 0.0125 s)", 2, "finer"),
-    "EP mesh": ("ev-ep", "axial EP on 3200 cells (reference 6400: h = 0.0078 cm)", 2, "coarser"),
-    "communication step H": ("ev-H", "H = 0.05 s (reference 0.025 s; the BDF2 lumen)", "observed", "coarser"),
-    "mechanics cells through the wall": ("ev-nr", "n_r = 4 (reference 8)", 2, "coarser"),
+    "EP time step": ("ev-dt", "EP dt = 0.00625 s (reference 0.0125 s), at 100 stations (against ref-np100)", 2,
+                     "finer"),
+    "EP mesh": ("ev-ep", "axial EP on 3200 cells (reference 6400: h = 0.0078 cm), at 100 stations (against "
+                "ref-np100)", 2, "coarser"),
+    "communication step H": ("ev-H", "H = 0.05 s (reference 0.025 s; the BDF2 lumen), at 100 stations (against "
+                             "ref-np100)", "observed", "coarser"),
+    "mechanics cells through the wall": ("ev-nr", "n_r = 4 (reference 8), at 100 stations (against ref-np100)", 2,
+                                         "coarser"),
     "quadrature": ("ev-q", "quadrature degree 6 against 4, both at n_r = 4 (against ev-nr)", None, "finer"),
     "nonlinear solver and its tolerance": ("ev-tol", "'paper': full Newton to snes_rtol 1e-9 against 'chord', "
                                            "||R|| < 1e-3, both at n_r = 4 (against ev-nr)", None, "finer"),
-    "lumen stations": ("ev-np", "n_profile = 200 (reference 100)", 2, "finer"),
+    "lumen stations": ("ev-np", "n_profile = 800 (reference 400)", 2, "finer"),
 }
 
 
@@ -104,7 +113,7 @@ REFERENCE_VALUES = {
     "mechanics cells through the wall": "section n_r = 8 (square cells: 800 along z), P2/P1",
     "quadrature": "degree 4",
     "nonlinear solver and its tolerance": "'chord', ||R|| < 1e-3 kPa cm^2",
-    "lumen stations": "n_profile = 100 (0.5 cm), BDF2 in H",
+    "lumen stations": "n_profile = 400 (0.125 cm), BDF2 in H",
 }
 
 #: what is known of the parameters without a coupled evidence run here
@@ -211,12 +220,12 @@ def measure() -> dict:
         if name not in rows:
             continue
         e = errors_against(name, BASE[name]) if name in BASE else rows[name]["errors"]
-        if order == "observed":  # the catheter's order in H, between the rows H0.1 and default (H = 0.05 s)
+        if order == "observed":  # the catheter's order in H, between the rows H0.1 and np100 (H = 0.05 s), both at M = 100
             order = 2.0
-            if "H0.1" in rows and DEFAULT in rows:
-                order = float(np.log2(rows["H0.1"]["errors"]["catheter"]["rel_l2"]
-                                      / rows[DEFAULT]["errors"]["catheter"]["rel_l2"]))
-            how = f"{how}; order {order:.2f} observed between H = 0.1 and 0.05 s (rows H0.1, default)"
+            if "H0.1" in rows and "np100" in rows:
+                order = float(np.log2(errors_against("H0.1", "ref-np100")["catheter"]["rel_l2"]
+                                      / errors_against("np100", "ref-np100")["catheter"]["rel_l2"]))
+            how = f"{how}; order {order:.2f} observed between H = 0.1 and 0.05 s (rows H0.1, np100)"
         est = {}
         for k, v in e.items():
             d = v["rel_l2"]

@@ -139,7 +139,7 @@ def test_healthy_is_the_section_and_healthy_3d_the_same_tube_in_3d():
     for name in ("ep", "mechanics", "patch", "lumen", "run"):
         a, b = h.section(name).as_dict(), h3.section(name).as_dict()
         differ = {k for k in a if a[k] != b[k]}
-        assert differ <= {"model", "solver", "mesh_preset", "dt", "H", "max_halvings", "time_scheme"}, (name, differ)
+        assert differ <= {"model", "solver", "mesh_preset", "dt", "H", "max_halvings", "time_scheme", "n_profile"}, (name, differ)
     assert h.geometry == h3.geometry
     for preset in ("quick", "default", "fine"):  # the axial EP: the 3-D mesh is --preset's (it carries the fields)
         assert run_preset(h, preset) == preset and ep_preset(h, preset) == "axial"
