@@ -225,7 +225,7 @@ def serial_reason(scene: Scene, driver: str, k: int) -> str | None:
         return f"EP-only scenes run on one process: run {scene.name!r} without mpiexec ({k} ranks)"
     if scene.mechanics.model != "full":
         return f"mechanics.model = {scene.mechanics.model!r} is serial: run it without mpiexec ({k} ranks)"
-    if scene.ep.mesh_preset not in ("same", "axial"):
+    if scene.ep.mesh_preset != "same":  # the node transfer and the axial EP (its exchange) are serial
         return (f"EP on its own mesh ([ep] mesh_preset = {scene.ep.mesh_preset!r}) is serial: on {k} MPI ranks run "
                 "with --set ep.mesh_preset=same")
     return None
