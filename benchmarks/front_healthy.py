@@ -345,10 +345,11 @@ def reading(m: dict, worst: tuple[float, str]) -> str:
              f"* *The EP mesh.* The previous default and reference ran the EP on the 3-D `fine` mesh: that run "
              f"(`fine3d`, dt = 0.1 s) is {both('fine3d')} off this reference, the 3-D `default` EP mesh (`epd`) "
              f"{both('epd')}; the axial EP at 800 cells and dt = 0.1 s (`ax800-dt0.1`) {both('ax800-dt0.1')}.",
-             f"* *The lumen's rate.* Backward Euler in H (`euler`, the previous default) is {both('euler')} off, BDF2 "
-             f"(the default) {both(DEFAULT)}.",
-             f"* *Errors as read* (the 10 Hz grid): H = 0.05 s {both('H0.05')}, H = 0.1 s {both(DEFAULT)}, "
-             f"H = 0.2 s {both('H0.2')}.",
+             f"* *The lumen's rate* at H = 0.1 s and 100 stations: backward Euler (`euler`) {both('euler')} off, "
+             f"BDF2 (`H0.1`) {both('H0.1')}.",
+             f"* *Errors as read* (the 10 Hz grid, 100 stations): H = 0.05 s (`np100`) {both('np100')}, H = 0.1 s "
+             f"{both('H0.1')}, H = 0.2 s {both('H0.2')}; the lumen stations at H = 0.05 s: 200 (the default) "
+             f"{both(DEFAULT)}.",
              f"* *Cells through the wall and quadrature* at H = 0.1 s: n_r = 8 (`nr8`) {both('nr8')}, quadrature 4 "
              f"(`q4`) {both('q4')}."]
     if d is not None:
