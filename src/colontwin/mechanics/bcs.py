@@ -106,7 +106,8 @@ def end_facets(mesh, facet_tags, tags) -> tuple[np.ndarray, np.ndarray]:
     fdim = mesh.topology.dim - 1
     if facet_tags is not None:
         prox, dist = facet_tags.find(tags["proximal"]), facet_tags.find(tags["distal"])
-        if prox.size or dist.size:
+        # a collective decision: a rank may own no end facet (the geometric branch below is collective)
+        if global_max(mesh.comm, [prox.size + dist.size]) > 0:
             return prox, dist
     z = mesh.geometry.x[:, 2]
     z0, z1 = global_min(mesh.comm, z), global_max(mesh.comm, z)
