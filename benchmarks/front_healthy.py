@@ -358,6 +358,16 @@ def reading(m: dict, worst: tuple[float, str]) -> str:
                      f"{d['cost']:.2f} wall s per simulated second here (loaded machine): "
                      + ("within 5 % in both readings." if len(ok) == 2 else
                         f"within 5 % in {', '.join(ok) or 'neither reading'} only."))
+    lines += ["", "**Targets of the EP-accuracy issue** (19): the EP at least second order, its 0-D period within 0.1 % "
+              "of solve_ivp, the tube's period within 0.3 % and transit within 2 % of dt / 8, cost per step at most "
+              "1.5x: met (docs/benchmarks/ep.md). A reference converged in every parameter: met, each parameter's "
+              "next level or Richardson estimate in the table above. The default within 5 % of it in both readings "
+              "in absolute time on the 10 Hz grid: met (above; its Lame peak error, n_r = 4's, is larger: see the "
+              "table). 60 s in under 5 minutes on 2 cores: met (README, `make demo`: 4.1 min with the FMUs rebuilt, "
+              "225 s of loop). Stretch, real time at 5 %: not met, 3.7 wall s per simulated second on an idle "
+              "machine: the section's chord Newton (about 6 iterations a solve at H = 0.05 s) is the cost; H = 0.1 s "
+              "halves it but the catheter reading is then 8.6 % off. Start-up (the first second's largest |p| at "
+              "most 1.5x the later): met, 0.17x (catheter) and 0.71x (Lame) in `make demo` (tests/test_startup.py)."]
     return "\n".join(lines) + "\n"
 
 
