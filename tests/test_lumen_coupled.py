@@ -65,7 +65,8 @@ def test_lame_map_unchanged_against_the_committed_reference(run):
     run at commit 52c5b6e, solver 'default' with re-solves to 1e-6; 6 digits; rewritten on branch mpi, still with
     re-solves to 1e-6, when a sensor point on a facet shared by cells began to read their mean: 1.8e-2 kPa at most,
     docs/model/manometry.md; rewritten once more when the EP's default scheme became the second-order 'strang',
-    whose warmed-up state differs from eq. 18's: up to 0.1 kPa at t = 0.8 s, docs/model/ep.md). Tolerance 2e-4 of
+    whose warmed-up state differs from eq. 18's: up to 0.1 kPa at t = 0.8 s, docs/model/ep.md; and when gmsh was pinned
+    at 4.15.2, whose quick mesh differs from 4.13's: 0.031 kPa). Tolerance 2e-4 of
     the peak: the re-solve tolerance 1e-3 costs ~1e-4 of the peak (docs/model.md, mechanics) plus the CSV rounding;
     a change of the model or of the mesh shows as >1e-2."""
     out, _ = run
