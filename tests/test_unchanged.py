@@ -44,9 +44,9 @@ DATA = Path(__file__).with_name("data") / "unchanged"
 REGEN = os.environ.get("COLONTWIN_REGEN_UNCHANGED", "") not in ("", "0")
 
 #: healthy as recorded: the EP on the quick mesh at dt = 0.1 s, the backward-Euler lumen (the catalogue's healthy now
-#: runs the axial EP at dt = 0.025 s and the BDF2 lumen; both are measured on the front, not here)
+#: runs the axial EP at dt = 0.025 s and 200 BDF2 lumen stations; these are measured on the front, not here)
 _SECTION = {"run": {"t_end": 1.2, "warmup": 16.0, "H": 0.4, "max_halvings": 2}, "ep": {"mesh_preset": "same", "dt": 0.1},
-            "lumen": {"time_scheme": "euler"}}
+            "lumen": {"time_scheme": "euler", "n_profile": 100}}
 _COUPLED_CSVS = ("hrm.csv", "hrm_lame.csv", "radii.csv", "profile.csv", "p_profile.csv")
 
 #: case -> (catalogue scene, overrides, recorded CSVs)
