@@ -27,6 +27,7 @@ import numpy as np
 from colontwin.errors import SceneError
 from colontwin.fmi.component import BlockComponent
 from colontwin.transfer import axial_interpolation as interpolation  # the P1 interpolant in z (its old name here)
+from colontwin.twin.components import EPDelegate
 
 #: the EP mesh preset that selects the axial EP
 AXIAL = "axial"
@@ -65,7 +66,7 @@ def u_s_stations(scene, length: float) -> np.ndarray | None:
     return None
 
 
-class AxialEPComponent(BlockComponent):
+class AxialEPComponent(EPDelegate, BlockComponent):
     """ColonEP's component on the axis of a tube of ``length`` (cm): :class:`colontwin.ep.EPSolver` on ``cells``
     P1 cells of [0, length], publishing ``u_s`` at ``exchange_z`` (cm: the axial nodes with the section mechanics,
     the 3-D mesh's nodes' z in their input order with the 3-D mechanics) and ``u_s_sensor``/``u_i_sensor`` at
@@ -103,28 +104,7 @@ class AxialEPComponent(BlockComponent):
             raise
         self._publish()
 
-    @property
-    def dt(self) -> float:
-        """EP time step (s)."""
-        return self.ep.dt
-
-    def step(self, t: float, H: float) -> None:
-        self.ep.advance(self.ep.t + H)
-        self._publish()
-
     def _publish(self) -> None:
         self.blocks["u_s"][:] = self._to_exchange @ self.ep.u_s.x.array
         self.blocks["u_s_sensor"][:] = self._to_sensors @ self.ep.u_s.x.array
         self.blocks["u_i_sensor"][:] = self._to_sensors @ self.ep.u_i.x.array
-
-    def get_state(self) -> dict:
-        return self.ep.get_state()
-
-    def set_state(self, state: dict) -> None:
-        self.ep.set_state(state)
-        self._publish()
-
-    def close(self) -> None:
-        if self.ep is not None:
-            self.ep.close()
-            self.ep = None

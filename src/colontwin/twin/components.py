@@ -78,7 +78,33 @@ def lumen_interface(n_profile: int, r0: float) -> list[Block | Scalar]:
             Block("flow", n_profile, "output", "cm^3/s", "axial flow of the content at the stations")]
 
 
-class EPComponent(BlockComponent):
+class EPDelegate:
+    """What an EP block component hands to its solver ``self.ep`` (a :class:`colontwin.ep.EPSolver`): its time step,
+    the step (H in substeps of dt, then ``self._publish()``), state (``set_state`` republishes) and closing."""
+
+    @property
+    def dt(self) -> float:
+        """EP time step (s)."""
+        return self.ep.dt
+
+    def step(self, t: float, H: float) -> None:
+        self.ep.advance(self.ep.t + H)
+        self._publish()
+
+    def get_state(self) -> dict:
+        return self.ep.get_state()
+
+    def set_state(self, state: dict) -> None:
+        self.ep.set_state(state)
+        self._publish()
+
+    def close(self) -> None:
+        if self.ep is not None:
+            self.ep.close()
+            self.ep = None
+
+
+class EPComponent(EPDelegate, BlockComponent):
     """The two-layer SMC/ICC electrophysiology (:class:`colontwin.ep.EPSolver`) on ``geometry``.
 
     ``params``: the EP parameter group; ``warmup`` (s): EP-only entrainment from rest before t = 0 (cached on disk);
@@ -101,34 +127,16 @@ class EPComponent(BlockComponent):
             self.ep.warm_up(float(warmup))
         self._publish()
 
-    @property
-    def dt(self) -> float:
-        """EP time step (s)."""
-        return self.ep.dt
-
     def step(self, t: float, H: float) -> None:
         if self.ep.mechano_electric_feedback:
             self.ep.set_displacement(self.nodes.local(self.blocks["displacement"], 3))
-        self.ep.advance(self.ep.t + H)
-        self._publish()
+        super().step(t, H)
 
     def _publish(self) -> None:
         self.nodes.gather(self.ep.u_s.x.array[: self.ep.n_nodes], self.blocks["u_s"])
         values = self.ep.sample(self.sampler)
         self.blocks["u_s_sensor"][:] = values["u_s"].mean(axis=1)
         self.blocks["u_i_sensor"][:] = values["u_i"].mean(axis=1)
-
-    def get_state(self) -> dict:
-        return self.ep.get_state()
-
-    def set_state(self, state: dict) -> None:
-        self.ep.set_state(state)
-        self._publish()
-
-    def close(self) -> None:
-        if self.ep is not None:
-            self.ep.close()
-            self.ep = None
 
 
 class MechanicsDelegate:
