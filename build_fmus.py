@@ -9,8 +9,8 @@ Writes ``ColonEP.fmu`` and ``ColonMechanics.fmu`` (from the slave scripts ``fmus
 and, when both exist, ``ColonTwin.ssp`` (SystemStructure.ssd naming both FMUs, every field connection, the scene's
 parameter values). Up-to-date FMUs (same build stamp) are reused unless ``--force``. ``--toy`` builds the test FMU
 ``ToyField.fmu`` (tests/fmus/ToyField.py) and ``ToyChain.ssp`` (two toys, A.T -> B.q). Which scripts and resources
-make up the twin is listed in ``colontwin.twin.specs`` (``SLAVES``, ``colon_specs``). Every FMU is checked with
-``fmpy.validation.validate_fmu``.
+make up the twin is listed in ``colontwin.twin.specs`` (``colon_specs``, from the run plan
+``colontwin.scenes.resolve_plan``). Every FMU is checked with ``fmpy.validation.validate_fmu``.
 """
 
 from __future__ import annotations
@@ -36,15 +36,13 @@ def build_toy(out: Path, n_nodes: int = 64) -> list[Path]:
 
 def build_twin(out: Path, preset: str, scene_arg: str | None, force: bool, ssp: bool) -> list[Path]:
     from colontwin.fmi.build import ensure_fmu
-    from colontwin.twin.specs import colon_specs, colon_ssp, slaves
+    from colontwin.scenes import load, resolve_plan
+    from colontwin.twin.specs import colon_specs, colon_ssp
 
-    scene = None
-    if scene_arg is not None:
-        from colontwin.scenes import load
-
-        scene = load(scene_arg)
+    scene = None if scene_arg is None else load(scene_arg)
+    plan = resolve_plan(scene, preset)  # no scene: the bare FMUs (EP and mechanics, their defaults)
     built = {}
-    for spec in colon_specs(ROOT / "fmus", preset, scene):
+    for spec in colon_specs(ROOT / "fmus", plan, scene):
         if not spec.script.is_file():
             print(f"skipped {spec.name}: {spec.script.relative_to(ROOT)} does not exist yet")
             continue
@@ -52,8 +50,8 @@ def build_twin(out: Path, preset: str, scene_arg: str | None, force: bool, ssp: 
         built[spec.name] = ensure_fmu(spec, out, force)
         print(f"{built[spec.name]}  ({time.perf_counter() - t0:.1f} s)")
     paths = list(built.values())
-    if ssp and len(built) == len(slaves(scene)):
-        paths.append(colon_ssp(built, out / "ColonTwin.ssp", scene))
+    if ssp and len(built) == len(plan.components):
+        paths.append(colon_ssp(built, out / "ColonTwin.ssp", plan))
         print(paths[-1])
     return paths
 

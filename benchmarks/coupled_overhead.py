@@ -56,7 +56,7 @@ def main() -> int:
     for element in args.elements.split(","):
         scene = scenes.load(args.scene, {"mechanics": {"element": element}})
         t_end = args.steps * scene.run.H
-        fmus = ensure_fmus(scene, "quick", repo_fmus_dir())
+        fmus = ensure_fmus(scenes.resolve_plan(scene, "quick"), scene, repo_fmus_dir())
         res = {"direct": [], "master": []}
         for rep in range(args.repeats):
             for driver in ("direct", "master"):

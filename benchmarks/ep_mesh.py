@@ -172,7 +172,7 @@ def mechanics_check(steps: int = 25, H: float = 0.4) -> list[dict]:
     for ep_mesh in ("same", "default", "same"):
         scene = scenes.load("healthy_3d", {"mechanics": {"element": "P1P1"}, "ep": {"mesh_preset": ep_mesh},
                                         "lumen": {"coupling": "off"}})
-        steppers, _ = inprocess_components(scene, "quick")
+        steppers, _ = inprocess_components(scenes.resolve_plan(scene, "quick"), scene)
         try:
             ep, mech = steppers[0].component, steppers[1].component
             tot = {"ep": "quick" if ep_mesh == "same" else ep_mesh, "newton": 0, "factorizations": 0, "krylov": 0,

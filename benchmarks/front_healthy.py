@@ -148,16 +148,13 @@ def run(name: str, rerun: bool = False) -> Path:
 # --- stored outputs -------------------------------------------------------------------------------------------
 def configuration(name: str) -> dict:
     """The configuration (with its ``settings_key``) that run ``name`` states, from its definition in :data:`RUNS`
-    as `colontwin run healthy` resolves it (colontwin.coupling.scene.run_scene's own steps)."""
+    as `colontwin run healthy` resolves it (its run plan's configuration, colontwin.scenes.resolve_plan)."""
     from colontwin import scenes
-    from colontwin.coupling.expected import configuration as config_of
-    from colontwin.twin.specs import ep_preset, run_preset
 
     over = {sec: dict(kv) for sec, kv in RUNS[name].items()}
     over.setdefault("run", {}).update(t_end=T_END, checkpoint_every=0, max_halvings=0)
     scene = scenes.load("healthy", over)
-    preset = run_preset(scene, "default")
-    return config_of(scene, preset, ep_preset(scene, preset) or preset)
+    return dict(scenes.resolve_plan(scene, "default").configuration)
 
 
 def _commit() -> str:

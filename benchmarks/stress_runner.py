@@ -191,7 +191,8 @@ def built_fmus() -> dict[str, Path]:
     from colontwin.paths import repo_fmus_dir
     from colontwin.twin.specs import ensure_fmus
 
-    return ensure_fmus(scenes.load("healthy_3d"), "quick", repo_fmus_dir())
+    scene = scenes.load("healthy_3d")
+    return ensure_fmus(scenes.resolve_plan(scene, "quick"), scene, repo_fmus_dir())
 
 
 def _broken_fmus(fmus: dict, folder: Path, name: str, how: str) -> Path:

@@ -38,9 +38,12 @@ def test_refused_where_the_ep_depends_on_the_angle():
     with pytest.raises(SceneError, match="mechano-electric feedback"):
         check_axisymmetric_ep(scenes.load("healthy_3d", {"ep": {"mesh_preset": "axial", "mechano_electric_feedback": True}}))
     # with the section the exchange is at the axial nodes, with the 3-D mechanics at the 3-D nodes
-    assert np.array_equal(u_s_stations(scenes.load("healthy"), 50.0), axial_nodes(50.0, 1600))
-    assert u_s_stations(scenes.load("healthy_3d", {"ep": {"mesh_preset": "axial"}}), 50.0) is None
-    assert u_s_stations(scenes.load("healthy_3d"), 50.0) is None
+    def stations(*scene):
+        return u_s_stations(scenes.resolve_plan(scenes.load(*scene)), 50.0)
+
+    assert np.array_equal(stations("healthy"), axial_nodes(50.0, 1600))
+    assert stations("healthy_3d", {"ep": {"mesh_preset": "axial"}}) is None
+    assert stations("healthy_3d") is None
 
 
 def test_the_component_publishes_its_p1_field():
@@ -79,7 +82,7 @@ def test_fmi_master_equals_the_inprocess_loop_with_the_axial_ep(tmp_path):
     code = ("import sys; from colontwin import scenes; from colontwin.coupling.scene import run_scene; "
             "from colontwin.paths import repo_fmus_dir; from colontwin.twin.specs import ensure_fmus; "
             f"scene = scenes.load('healthy', {SMALL!r}); "
-            "fmus = ensure_fmus(scene, 'quick', sys.argv[2], repo_fmus_dir()); "
+            "fmus = ensure_fmus(scenes.resolve_plan(scene, 'quick'), scene, sys.argv[2], repo_fmus_dir()); "
             "run_scene(scene, sys.argv[1], 'quick', driver='fmpy', progress=False, fmus=fmus)")
     fmu = subprocess.run([sys.executable, "-c", code, str(tmp_path / "fmu"), str(tmp_path / "fmus")],
                          capture_output=True, text=True)

@@ -46,7 +46,9 @@ def fmus(tmp_path_factory) -> dict[str, Path]:
     from colontwin.paths import repo_fmus_dir
     from colontwin.twin.specs import ensure_fmus
 
-    return ensure_fmus(scenes.load("healthy_3d"), "quick", tmp_path_factory.mktemp("colon_fmus"), repo_fmus_dir())
+    scene = scenes.load("healthy_3d")
+    return ensure_fmus(scenes.resolve_plan(scene, "quick"), scene, tmp_path_factory.mktemp("colon_fmus"),
+                       repo_fmus_dir())
 
 
 @pytest.fixture(scope="module")
@@ -323,7 +325,7 @@ def test_libcosim_runs_the_ssp_and_matches_the_master_one_step_behind(fmus, tmp_
 
     steps = 3
     scene = _scene(model, t_end=steps * H)
-    ssp = colon_ssp(fmus, tmp_path / "ColonTwin.ssp", scene)
+    ssp = colon_ssp(fmus, tmp_path / "ColonTwin.ssp", scenes.resolve_plan(scene, "quick"))
     desc = read_ssd(ssp)
     params = {c["name"]: c["parameters"] for c in desc["components"]}
     assert params["ColonEP"]["warmup"] == ("Real", WARMUP) and params["ColonEP"]["patch_enabled"] == ("Boolean", False)

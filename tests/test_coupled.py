@@ -19,7 +19,8 @@ def fmus(tmp_path_factory):
     from colontwin.paths import repo_fmus_dir
     from colontwin.twin.specs import ensure_fmus
 
-    return ensure_fmus(scenes.load("healthy_3d"), "quick", tmp_path_factory.mktemp("fmus"), repo_fmus_dir())
+    scene = scenes.load("healthy_3d")
+    return ensure_fmus(scenes.resolve_plan(scene, "quick"), scene, tmp_path_factory.mktemp("fmus"), repo_fmus_dir())
 
 
 def _read(path):

@@ -22,7 +22,6 @@ import scipy.sparse as sp
 from colontwin import scenes
 from colontwin.geometry import build_preset
 from colontwin.scenes import SceneError
-from colontwin.twin.specs import ep_preset
 from colontwin.twin.transfer import NodeTransfer, node_coordinates, p1_nodes
 
 
@@ -94,6 +93,10 @@ def test_bad_block_sizes_are_one_line_errors(meshes):
         T.vector(np.zeros(5))
 
 
+def ep_preset(scene, preset):
+    return scenes.resolve_plan(scene, preset).ep_preset
+
+
 def test_the_key_chooses_the_ep_mesh_and_the_unsupported_paths_refuse_it():
     from colontwin.geometry import PRESETS
     from colontwin.parameters import EP
@@ -120,7 +123,7 @@ def test_the_fmi_master_runs_colonep_on_its_own_mesh_as_the_direct_loop_does(tmp
 
     scene = scenes.load("healthy_3d", {"run": {"t_end": 0.8, "H": 0.4, "warmup": 16.0},
                                     "mechanics": {"element": "P1P1"}, "ep": {"mesh_preset": "default"}})
-    fmus = ensure_fmus(scene, "quick", tmp_path / "fmus", repo_fmus_dir())
+    fmus = ensure_fmus(scenes.resolve_plan(scene, "quick"), scene, tmp_path / "fmus", repo_fmus_dir())
     assert "resources/ep_colon.msh" in zipfile.ZipFile(fmus["ColonEP"]).namelist()
     assert "resources/ep_colon.msh" not in zipfile.ZipFile(fmus["ColonMechanics"]).namelist()
     s_m = run_scene(scene, tmp_path / "master", "quick", fmus=fmus, progress=False)
@@ -147,7 +150,7 @@ def test_coupled_run_with_the_ep_on_a_finer_mesh(tmp_path):
     p = np.loadtxt(tmp_path / "run" / "hrm_lame.csv", delimiter=",", skiprows=1, ndmin=2)[:, 1:]
     assert np.all(np.isfinite(p)) and np.abs(p).max() > 1e-3  # an active wave loads the sensors
 
-    steppers, geo = inprocess_components(scene, "quick")
+    steppers, geo = inprocess_components(scenes.resolve_plan(scene, "quick"), scene)
     try:
         ep = steppers[0].component
         assert isinstance(ep, TransferredEP)

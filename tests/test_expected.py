@@ -8,11 +8,10 @@ from __future__ import annotations
 
 from colontwin import scenes
 from colontwin.coupling.expected import configuration, expected_error, load_front, settings_key
-from colontwin.twin.specs import run_preset
 
 
 def _config(scene, preset="default"):
-    return configuration(scene, run_preset(scene, preset))
+    return dict(scenes.resolve_plan(scene, preset).configuration)  # as the run states it
 
 
 def test_the_catalogue_healthy_run_is_on_the_front():

@@ -242,7 +242,8 @@ def mech_fmu(tmp_path_factory) -> Path:
     from colontwin.paths import repo_fmus_dir
     from colontwin.twin.specs import ensure_fmus
 
-    return ensure_fmus(scenes.load("healthy_3d"), "quick", tmp_path_factory.mktemp("colon_fmus"),
+    scene = scenes.load("healthy_3d")
+    return ensure_fmus(scenes.resolve_plan(scene, "quick"), scene, tmp_path_factory.mktemp("colon_fmus"),
                        repo_fmus_dir())["ColonMechanics"]
 
 
@@ -320,10 +321,11 @@ def test_scene_key_fmu_ranks_runs_the_twin_fmus_on_worker_groups(tmp_path):
 
     overrides = {"run": {"t_end": 0.8, "H": 0.4, "warmup": 16.0}, "mechanics": {"element": "P1P1"}}
     scene = scenes.load("healthy_3d", {**overrides, "run": {**overrides["run"], "fmu_ranks": 2}})
-    values = parameter_values(scene)
+    plan = scenes.resolve_plan(scene, "quick")
+    values = parameter_values(plan)
     assert values["ColonEP"]["ranks"] == values["ColonMechanics"]["ranks"] == 2 and "ranks" not in values["ColonLumen"]
-    assert "ranks" not in parameter_values(scenes.load("healthy_3d"))["ColonMechanics"]  # 1: the FMUs' default
-    fmus = ensure_fmus(scene, "quick", tmp_path / "fmus", repo_fmus_dir())
+    assert "ranks" not in parameter_values(scenes.resolve_plan(scenes.load("healthy_3d")))["ColonMechanics"]  # 1: the FMUs' default
+    fmus = ensure_fmus(plan, scene, tmp_path / "fmus", repo_fmus_dir())
     s_m = run_scene(scene, tmp_path / "master", "quick", fmus=fmus, progress=False)
     s_d = run_scene(scenes.load("healthy_3d", overrides), tmp_path / "direct", "quick", driver="direct", progress=False)
     assert s_m["status"] == s_d["status"] == "completed"

@@ -119,7 +119,8 @@ def test_presets_are_named_on_the_command_line():
 
 def test_a_layered_run_keeps_the_ep_on_tetrahedra():
     from colontwin import scenes
-    from colontwin.twin.specs import ep_preset
+    def ep_preset(scene, preset):
+        return scenes.resolve_plan(scene, preset).ep_preset
 
     scene = scenes.load("stiff_patch")
     assert ep_preset(scene, "layered") == GL.LAYERED_PRESETS["layered"]["ep"]  # [ep] mesh_preset = 'same'

@@ -84,7 +84,7 @@ def test_lumen_fmu_alone_equals_its_component(tmp_path):
     from colontwin.twin.specs import ensure_fmus
 
     scene = scenes.load("healthy_3d", {"lumen": {"n_profile": 40, "viscosity": 3.0}})
-    fmu = ensure_fmus(scene, "quick", tmp_path, repo_fmus_dir())["ColonLumen"]
+    fmu = ensure_fmus(scenes.resolve_plan(scene, "quick"), scene, tmp_path, repo_fmus_dir())["ColonLumen"]
     z = cell_centres(50.0, 40)
     steps = [2.5 - 0.4 * np.exp(-(((z - 10.0 - 5.0 * k) / 3.0) ** 2)) for k in range(1, 6)]
     np.save(tmp_path / "r.npy", np.array(steps))

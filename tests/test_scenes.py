@@ -130,7 +130,11 @@ def test_validate_run_against_the_ep_step():
 def test_healthy_is_the_section_and_healthy_3d_the_same_tube_in_3d():
     """The catalogue's healthy scene runs the front's default configuration; healthy_3d differs from it in the
     mechanics model and the EP mesh only (the same physics: every other key equal)."""
-    from colontwin.twin.specs import ep_preset, run_preset
+    def run_preset(scene, preset):
+        return scenes.resolve_plan(scene, preset).preset
+
+    def ep_preset(scene, preset):
+        return scenes.resolve_plan(scene, preset).ep_preset
 
     h, h3 = scenes.load("healthy"), scenes.load("healthy_3d")
     assert (h.mechanics.model, h.ep.mesh_preset, h.run.H, h.ep.dt) == ("axisymmetric", "axial", 0.05, 0.025)
@@ -165,12 +169,16 @@ def test_fmus_of_healthy_carry_the_eps_mesh(monkeypatch):
         raise Built
 
     monkeypatch.setattr(colontwin.geometry, "build_preset", build_preset)
+    def specs(preset, *scene):
+        scene = scenes.load(*scene)
+        return colon_specs("fmus", scenes.resolve_plan(scene, preset), scene)
+
     for preset in ("quick", "default"):
         with pytest.raises(Built):
-            colon_specs("fmus", preset, scenes.load("healthy"))
+            specs(preset, "healthy")
     with pytest.raises(Built):
-        colon_specs("fmus", "quick", scenes.load("healthy", {"ep": {"mesh_preset": "fine"}}))
+        specs("quick", "healthy", {"ep": {"mesh_preset": "fine"}})
     with pytest.raises(Built):
-        colon_specs("fmus", "quick", scenes.load("healthy_3d"))
+        specs("quick", "healthy_3d")
     assert asked == ["quick", "default", "fine", "quick"]
 

@@ -214,6 +214,6 @@ def test_ranks_take_runs_that_write_checkpoints():
     from colontwin.coupling.scene import serial_reason
 
     scene = scenes.load("healthy_3d")
-    assert scene.run.checkpoint_every > 0 and serial_reason(scene, "direct", 2) is None
+    assert scene.run.checkpoint_every > 0 and serial_reason(scenes.resolve_plan(scene), "direct", 2) is None
     grid.check_ranks(grid.plan(["healthy_3d"], [], []), "direct", 2)  # no SweepError
-    assert "FMI master" in serial_reason(scene, "fmpy", 2)
+    assert "FMI master" in serial_reason(scenes.resolve_plan(scene), "fmpy", 2)

@@ -2,7 +2,7 @@
 (:func:`colontwin.coupling.run.run_plan`), loop and backends as a coupled run, recording the entrainment of the ICC
 oscillators. :class:`EPPlan` is what differs from the coupled twin's plan, :class:`EPRecorder` its recorder.
 
-Only ColonEP is built and instantiated (:func:`colontwin.twin.specs.slaves`): the SSP package lists it alone, the
+Only ColonEP is built and instantiated (the run plan's ``components``): the SSP package lists it alone, the
 in-process backend makes no mechanics; ``summary.json`` reports ``steps.mechanics_solves == 0`` and the same
 timings as a coupled run (``setup_s``, ``ep_s``, ``exchange_s``, ``state_s``, ``io_s``). Outputs: ``u_s.csv`` and
 ``u_i.csv`` (``t`` then the ring means at mid-wall at the HRM sensors), ``frequency.csv`` (``z,t,f_cpm``: every
@@ -104,43 +104,45 @@ class EPRecorder(RunRecord):
 
 
 class EPPlan:
-    """The EP-only run's :class:`~colontwin.coupling.run.Plan` (the arguments of
+    """The EP-only run's :class:`~colontwin.coupling.run.Plan` for the run ``plan`` (a
+    :class:`colontwin.scenes.RunPlan`, resolved from ``scene``; the other arguments of
     :func:`colontwin.coupling.run_scene`; ``fields`` is refused): ColonEP alone through the FMI master (``driver``
-    'fmpy') or in process ('direct') on the preset's mesh with the scene's patch, no links, recorded by
+    'fmpy') or in process ('direct') on the plan's mesh with the scene's patch, no links, recorded by
     :class:`EPRecorder`."""
 
-    def __init__(self, scene, out_dir: str | Path, preset: str, t_end: float, driver: str, fmu_dir, fmus, log: bool,
-                 *, fields: bool = False):
+    def __init__(self, plan, scene, out_dir: str | Path, driver: str, fmu_dir, fmus, log: bool, *,
+                 fields: bool = False):
         if fields:
             raise ValueError("--fields writes u_s with the displacement; an EP-only scene has no displacement")
-        self.scene, self.out_dir, self.preset, self.t_end, self.driver = scene, Path(out_dir), preset, t_end, driver
+        self.plan, self.scene, self.out_dir, self.driver = plan, scene, Path(out_dir), driver
         self.fmu_dir, self.fmus, self.fmi_log = fmu_dir, fmus, log
-        self.meta = {"scene": scene.name, "preset": preset, "driver": "fmpy-master" if driver == "fmpy" else "direct",
-                     "mode": "ep_only", "H_s": scene.run.H, "t_end_s": t_end, "warmup_s": scene.run.warmup}
-        self.label = f"{scene.name} ({self.meta['driver']}, EP alone)"
+        self.meta = {"scene": plan.scene, "preset": plan.preset,
+                     "driver": "fmpy-master" if driver == "fmpy" else "direct",
+                     "mode": "ep_only", "H_s": plan.H, "t_end_s": plan.t_end, "warmup_s": plan.warmup}
+        self.label = f"{plan.scene} ({self.meta['driver']}, EP alone)"
 
     def build(self) -> System:
+        plan = self.plan
         if self.driver == "fmpy":
-            system, paths = colon_system(self.scene, self.out_dir, self.preset, self.t_end, self.fmu_dir, self.fmus,
-                                         self.fmi_log)
+            system, paths = colon_system(plan, self.scene, self.out_dir, self.fmu_dir, self.fmus, self.fmi_log)
             self.meta["fmus"] = paths
-            return System(system.components, [], system.close, float(system.components[0].get("length")))
+            length = float(system.components[0].get("length"))
+            plan.check_length(length, "the FMU's tube")
+            return System(system.components, [], system.close, length)
         from colontwin.coupling.inprocess import ComponentStepper
         from colontwin.geometry import build_preset
-        from colontwin.manometry import sensor_z
         from colontwin.twin.components import EPComponent
-        from colontwin.twin.specs import LABELS
+        from colontwin.twin.names import LABELS
 
-        geo = build_preset(self.preset, patch=self.scene.patch_spec())
+        geo = build_preset(plan.preset, patch=self.scene.patch_spec())
+        plan.check_length(geo.length, f"the {plan.preset!r} mesh")
         ep = EPComponent(geo, self.scene.ep.as_dict(), patch_enabled=self.scene.patch.patch_enabled,
-                         warmup=self.scene.run.warmup, sensor_z=sensor_z(geo.length))
+                         warmup=plan.warmup, sensor_z=np.array(plan.sensor_z))
         components = [ComponentStepper("ColonEP", ep, LABELS["ColonEP"])]
         return System(components, [], closing(components), geo.length)
 
     def recorder(self, system: System, resume: dict[str, Any] | None) -> EPRecorder:
-        from colontwin.manometry import sensor_z
-
-        return EPRecorder(self.out_dir, sensor_z(system.length), self.meta, resume=resume)
+        return EPRecorder(self.out_dir, np.array(self.plan.sensor_z), self.meta, resume=resume)
 
     def open(self, system: System) -> list:
         return []
@@ -152,7 +154,7 @@ class EPPlan:
         pass
 
     def on_step(self, loop: CoupledLoop, rec: EPRecorder, opened: list) -> Callable[[float, float], None]:
-        ep, dt = loop.by_name["ColonEP"], float(self.scene.ep.dt)
+        ep, dt = loop.by_name["ColonEP"], self.plan.ep_dt
 
         def on_step(t: float, H: float) -> None:
             rec.count("ep_steps", int(round(H / dt)))

@@ -19,13 +19,16 @@ import time
 from pathlib import Path
 from typing import Callable
 
+import numpy as np
+
 from colontwin.coupling.loop import CoupledLoop, Link, StrongGroup
 from colontwin.coupling.recorder import Recorder
 from colontwin.coupling.run import System, closing
 from colontwin.coupling.system import colon_system
-from colontwin.scenes import Scene
+from colontwin.scenes import RunPlan, Scene, resolve_plan
 
 log = logging.getLogger(__name__)
+
 
 def two_way_group(lumen, *, H: float, length: float, inner_radius: float, wall_thickness: float,
                   mu: float | None = None, mechanics=None) -> StrongGroup:
@@ -37,7 +40,7 @@ def two_way_group(lumen, *, H: float, length: float, inner_radius: float, wall_t
     ``coupling_max_iter`` evaluations, every step's first update relaxed by omega0 = 1 / (1 + g)."""
     from colontwin.coupling.acceleration import IQNILS, Aitken, Relaxation
     from colontwin.lumen.two_way import two_way_settings
-    from colontwin.twin.specs import TWO_WAY_LINK
+    from colontwin.twin.names import TWO_WAY_LINK
 
     settings = two_way_settings(lumen, H=H, length=length, inner_radius=inner_radius, wall_thickness=wall_thickness,
                                 mu=mu, mechanics=mechanics)
@@ -52,37 +55,36 @@ def two_way_group(lumen, *, H: float, length: float, inner_radius: float, wall_t
     return StrongGroup(("ColonMechanics", "ColonLumen"), Link(*TWO_WAY_LINK), accelerator, settings.describe)
 
 
-def inprocess_components(scene: Scene, preset: str = "quick", geometry=None) -> tuple[list, object]:
-    """The twin's components in process (stepping order) on ``geometry`` (default: the preset's mesh with the
-    scene's patch); returns (steppers, geometry)."""
+def inprocess_components(plan: RunPlan, scene: Scene, geometry=None) -> tuple[list, object]:
+    """The twin's components of the run ``plan`` in process (stepping order) on ``geometry`` (default: the plan's
+    mesh with the patch of ``scene``, the scene the plan was resolved from and whose physics parameters the
+    components read); returns (steppers, geometry)."""
     from colontwin.coupling.inprocess import ComponentStepper
-    from colontwin.lumen import cell_centres
-    from colontwin.manometry import sensor_z
+    from colontwin.twin.axial import u_s_stations
     from colontwin.twin.components import LumenComponent, MechanicsComponent
-    from colontwin.twin.specs import LABELS, has_lumen, n_profile, run_geometry, two_way
+    from colontwin.twin.names import LABELS
+    from colontwin.twin.specs import run_geometry
     from colontwin.twin.transfer import ep_component
 
-    geo = geometry if geometry is not None else run_geometry(scene, preset)
-    z = sensor_z(geo.length)
+    geo = geometry if geometry is not None else run_geometry(plan, scene)
+    plan.check_length(geo.length, f"the {plan.preset!r} mesh")
+    z = np.array(plan.sensor_z)
     mechanics_class = MechanicsComponent
-    if scene.mechanics.model == "axisymmetric":  # the (r, z) section model (scenes without a patch)
+    if plan.mechanics_model == "axisymmetric":  # the (r, z) section model (scenes without a patch)
         from colontwin.twin.section import AxisymmetricMechanicsComponent as mechanics_class
-    z_profile = cell_centres(geo.length, n_profile(scene)) if has_lumen(scene) else None
-    from colontwin.twin.axial import u_s_stations
-
-    axial = u_s_stations(scene, geo.length)  # u_s at the axial EP's nodes (None: at the 3-D mesh's nodes)
+    z_profile = np.array(plan.z_profile) if plan.has_lumen else None
+    axial = u_s_stations(plan, geo.length)  # u_s at the axial EP's nodes (None: at the 3-D mesh's nodes)
     mech_kw = {} if axial is None else {"u_s_z": axial}
-    made = [("ColonEP", lambda: ep_component(scene, geo, preset, patch_enabled=scene.patch.patch_enabled,
-                                             warmup=scene.run.warmup, sensor_z=z)),
-            ("ColonMechanics", lambda: mechanics_class(geo, scene.mechanics_params(), sensor_z=z,
-                                                       z_profile=z_profile, lumen_load=two_way(scene), **mech_kw))]
-    if has_lumen(scene):
-        made.append(("ColonLumen", lambda: LumenComponent(geo.length, geo.inner_radius,
-                                                          scene.section("lumen").as_dict(), sensor_z=z)))
+    made = {"ColonEP": lambda: ep_component(plan, scene, geo, patch_enabled=scene.patch.patch_enabled,
+                                            warmup=plan.warmup, sensor_z=z),
+            "ColonMechanics": lambda: mechanics_class(geo, scene.mechanics_params(), sensor_z=z,
+                                                      z_profile=z_profile, lumen_load=plan.two_way, **mech_kw),
+            "ColonLumen": lambda: LumenComponent(geo.length, geo.inner_radius, scene.section("lumen").as_dict(),
+                                                 sensor_z=z)}
     steppers: list = []
     try:
-        for name, make in made:
-            steppers.append(ComponentStepper(name, make(), LABELS[name]))
+        for name in plan.components:
+            steppers.append(ComponentStepper(name, made[name](), LABELS[name]))
     except BaseException:
         for st in steppers:
             st.close()
@@ -97,91 +99,86 @@ def run_scene(scene: Scene, out_dir: str | Path, preset: str = "quick", *, drive
     """Run ``scene`` for ``t_end`` s (default the scene's) after its EP warm-up and write into ``out_dir``:
     ``hrm.csv``, ``radii.csv``, ``summary.json``, the maps, and with ``fields`` u_s and the displacement for
     ParaView (``fields/``). ``driver``: 'fmpy' (FMUs from ``fmus`` or built in ``fmu_dir``) or 'direct'.
-    Every ``scene.run.checkpoint_every`` steps a checkpoint goes to ``out_dir/checkpoints``; ``resume`` (a
-    :class:`~colontwin.coupling.checkpoint.Checkpoint`, see ``resume_run``) continues from one. An EP-only scene
-    runs ColonEP alone (:class:`~colontwin.coupling.ep_scene.EPPlan`), a study scene its study
-    (:func:`colontwin.studies.run_study`). Returns the summary; on failure the summary says so and everything
-    recorded so far stays on disk."""
+    Every ``[run] checkpoint_every`` steps a checkpoint goes to ``out_dir/checkpoints``; ``resume`` (a
+    :class:`~colontwin.coupling.checkpoint.Checkpoint`, see ``resume_run``) continues from one. The scene, the
+    ``preset`` and ``t_end`` are resolved once into the run plan (:func:`colontwin.scenes.resolve_plan`), which
+    everything below reads. An EP-only scene runs ColonEP alone (:class:`~colontwin.coupling.ep_scene.EPPlan`), a
+    study scene its study (:func:`colontwin.studies.run_study`). Returns the summary; on failure the summary says so
+    and everything recorded so far stays on disk."""
     from colontwin.coupling.checkpoint import run_info
     from colontwin.coupling.run import run_plan
-    from colontwin.twin.specs import ep_only, ep_preset, run_preset
 
     if driver not in ("fmpy", "direct"):
         raise ValueError(f"driver must be 'fmpy' or 'direct', got {driver!r}")
-    if driver == "direct" and scene.run.fmu_ranks > 1:
-        raise ValueError(f"run.fmu_ranks = {scene.run.fmu_ranks} sets the FMUs' worker groups (the FMI master); the "
+    plan = resolve_plan(scene, preset, t_end=t_end)  # refuses another EP mesh where it is not built
+    if driver == "direct" and plan.fmu_ranks > 1:
+        raise ValueError(f"run.fmu_ranks = {plan.fmu_ranks} sets the FMUs' worker groups (the FMI master); the "
                          "in-process driver runs on K ranks under mpiexec -n K")
-    if scene.study is not None:  # a study of the paper's appendices: in process, no FMU
+    if plan.is_study:  # a study of the paper's appendices: in process, no FMU
         from colontwin.studies import run_study
 
-        _ranks(scene, driver)  # one process only
+        _ranks(plan, driver)  # one process only
 
         return run_study(scene, out_dir, preset, driver=driver, t_end=t_end, progress=progress, log=log,
                          fields=fields, fmu_dir=fmu_dir, fmus=fmus, resume=resume)
-    preset = run_preset(scene, preset)  # the section mechanics: the 3-D mesh is the EP's
-    ep_mesh = ep_preset(scene, preset) or preset  # refuses another EP mesh where it is not built
-    t_end = scene.run.t_end if t_end is None else float(t_end)
-    comm = _ranks(scene, driver)
-    backend = (out_dir, preset, t_end, driver, fmu_dir, fmus, log)
-    if ep_only(scene):
+    comm = _ranks(plan, driver)
+    backend = (out_dir, driver, fmu_dir, fmus, log)
+    if plan.ep_only:
         from colontwin.coupling.ep_scene import EPPlan
 
-        plan, comm = EPPlan(scene, *backend, fields=fields), None  # (one process: the checkpoints of one rank)
+        run, comm = EPPlan(plan, scene, *backend, fields=fields), None  # (one process: the checkpoints of one rank)
     else:
-        plan = TwinPlan(scene, *backend, ep_mesh=ep_mesh, fields=fields, resume=resume, comm=comm)
-    return run_plan(plan, out_dir, checkpoint_every=scene.run.checkpoint_every,
-                    run_info=run_info(scene, preset, driver, t_end, fields), t_end=t_end, H=scene.run.H,
-                    max_halvings=scene.run.max_halvings, resume=resume, comm=comm, progress=progress)
+        run = TwinPlan(plan, scene, *backend, fields=fields, resume=resume, comm=comm)
+    return run_plan(run, out_dir, checkpoint_every=plan.checkpoint_every,
+                    run_info=run_info(scene, plan.preset, driver, plan.t_end, fields), t_end=plan.t_end, H=plan.H,
+                    max_halvings=plan.max_halvings, resume=resume, comm=comm, progress=progress)
 
 
 class TwinPlan:
-    """The coupled twin's :class:`~colontwin.coupling.run.Plan`: ColonEP, ColonMechanics (and ColonLumen) through
+    """The coupled twin's :class:`~colontwin.coupling.run.Plan` for the run ``plan`` (a
+    :class:`colontwin.scenes.RunPlan`, resolved from ``scene``): ColonEP, ColonMechanics (and ColonLumen) through
     the FMI master (``driver`` 'fmpy') or in process ('direct'), recorded by
-    :class:`~colontwin.coupling.recorder.Recorder`; with ``[lumen] coupling = 'two_way'`` the (ColonMechanics,
-    ColonLumen) pair is the loop's strongly coupled group (:func:`two_way_group`)."""
+    :class:`~colontwin.coupling.recorder.Recorder`; with two-way lumen coupling the (ColonMechanics, ColonLumen) pair
+    is the loop's strongly coupled group (:func:`two_way_group`)."""
 
-    def __init__(self, scene: Scene, out_dir, preset: str, t_end: float, driver: str, fmu_dir, fmus, log: bool, *,
-                 ep_mesh: str, fields: bool, resume, comm):
-        from colontwin.coupling.expected import configuration, expected_error
-        from colontwin.twin.specs import has_lumen
+    def __init__(self, plan: RunPlan, scene: Scene, out_dir, driver: str, fmu_dir, fmus, log: bool, *,
+                 fields: bool, resume, comm):
+        from colontwin.coupling.expected import expected_error
 
-        self.scene, self.out_dir, self.preset, self.t_end, self.driver = scene, Path(out_dir), preset, t_end, driver
+        self.plan, self.scene, self.out_dir, self.driver = plan, scene, Path(out_dir), driver
         self.fmu_dir, self.fmus, self.fmi_log, self.fields, self.resume, self.comm = fmu_dir, fmus, log, fields, resume, comm
-        self.meta = {"scene": scene.name, "preset": preset, "ep_preset": ep_mesh,
+        self.meta = {"scene": plan.scene, "preset": plan.preset, "ep_preset": plan.ep_mesh,
                      "driver": "fmpy-master" if driver == "fmpy" else "direct",
-                     "H_s": scene.run.H, "t_end_s": t_end, "warmup_s": scene.run.warmup,
+                     "H_s": plan.H, "t_end_s": plan.t_end, "warmup_s": plan.warmup,
                      "mechanics": {k: scene.mechanics.as_dict()[k] for k in ("element", "solver")},
                      "patch": {"enabled": bool(scene.patch.patch_enabled),
                                "center_z": float(scene.patch_spec().center_z),
                                "r_max": float(scene.patch_spec().r_max)},
-                     "lumen": scene.section("lumen").as_dict() if has_lumen(scene) else None,
-                     "configuration": configuration(scene, preset, ep_mesh)}
-        self.meta["expected_error"] = expected_error(self.meta["configuration"], scene.name)
-        self.label = f"{scene.name} ({self.meta['driver']})"
+                     "lumen": dict(plan.parameters["ColonLumen"]) if plan.has_lumen else None,
+                     "configuration": dict(plan.configuration)}
+        self.meta["expected_error"] = expected_error(self.meta["configuration"], plan.scene)
+        self.label = f"{plan.scene} ({self.meta['driver']})"
 
     def build(self) -> System:
-        from colontwin.twin.specs import field_links
-
+        plan = self.plan
         if self.driver == "fmpy":
-            system, paths = colon_system(self.scene, self.out_dir, self.preset, self.t_end, self.fmu_dir, self.fmus,
-                                         self.fmi_log)
+            system, paths = colon_system(plan, self.scene, self.out_dir, self.fmu_dir, self.fmus, self.fmi_log)
             first = system.components[0]
             self.meta["fmus"] = paths
-            return System(system.components, system.links, system.close, float(first.get("length")),
+            length = float(first.get("length"))
+            plan.check_length(length, "the FMUs' tube")
+            return System(system.components, system.links, system.close, length,
                           float(first.get("inner_radius")), float(first.get("wall_thickness")),
                           Path(first.unzipdir) / "resources" / "colon.msh")
-        components, geo = inprocess_components(self.scene, self.preset)
-        return System(components, [Link(*lk) for lk in field_links(self.scene)], closing(components), geo.length,
+        components, geo = inprocess_components(plan, self.scene)
+        return System(components, [Link(*lk) for lk in plan.links], closing(components), geo.length,
                       geo.inner_radius, geo.wall_thickness, geo.msh_path)
 
     def recorder(self, system: System, resume) -> Recorder:
-        from colontwin.lumen import cell_centres
-        from colontwin.manometry import sensor_z
-        from colontwin.twin.specs import has_lumen, n_profile
-
-        z_profile = cell_centres(system.length, n_profile(self.scene)) if has_lumen(self.scene) else None
+        plan = self.plan
+        z_profile = np.array(plan.z_profile) if plan.has_lumen else None
         self.meta["mpi_ranks"] = self.comm.size
-        return Recorder(self.out_dir, sensor_z(system.length), self.meta, z_profile=z_profile, resume=resume,
+        return Recorder(self.out_dir, np.array(plan.sensor_z), self.meta, z_profile=z_profile, resume=resume,
                         write=self.comm.rank == 0)
 
     def open(self, system: System) -> list:
@@ -192,14 +189,12 @@ class TwinPlan:
 
         resume = self.resume
         folder = self.out_dir / ("fields" if resume is None else f"fields_from_step{resume.step}")
-        return [FieldWriter(system.msh, folder, u_s_z=u_s_stations(self.scene, system.length))]
+        return [FieldWriter(system.msh, folder, u_s_z=u_s_stations(self.plan, system.length))]
 
     def strong(self, system: System) -> StrongGroup | None:
-        from colontwin.twin.specs import two_way
-
-        if not two_way(self.scene):
+        if not self.plan.two_way:
             return None
-        return two_way_group(self.scene.section("lumen").as_dict(), H=self.scene.run.H, length=system.length,
+        return two_way_group(self.scene.section("lumen").as_dict(), H=self.plan.H, length=system.length,
                              inner_radius=system.inner_radius, wall_thickness=system.wall_thickness,
                              mechanics=self.scene.mechanics_params())
 
@@ -207,31 +202,29 @@ class TwinPlan:
         rec.count("startup_newton_iterations", int(loop.by_name["ColonMechanics"].get_scalar("newton_iterations")))
 
     def on_step(self, loop: CoupledLoop, rec: Recorder, opened: list) -> Callable[[float, float], None]:
-        return _twin_recording(loop, rec, self.scene, opened[0] if opened else None)
+        return _twin_recording(loop, rec, self.plan.ep_dt, opened[0] if opened else None)
 
 
-def serial_reason(scene: Scene, driver: str, k: int) -> str | None:
-    """Why this run cannot run on ``k > 1`` MPI ranks (what runs on one process only: the FMI master, EP-only and
-    study scenes, the section mechanics, EP on its own mesh), None when it can. Checkpoints and ``--resume`` run on
-    any number of ranks (the checkpoint holds the partition-independent state, :mod:`colontwin.twin.global_state`).
-    Also checked by ``colontwin sweep --ranks K`` before it submits."""
-    from colontwin.twin.specs import ep_only
-
-    if scene.study is not None:
-        return f"study scenes run on one process: run {scene.name!r} without mpiexec ({k} ranks)"
+def serial_reason(plan: RunPlan, driver: str, k: int) -> str | None:
+    """Why the run ``plan`` cannot run on ``k > 1`` MPI ranks (what runs on one process only: the FMI master,
+    EP-only and study scenes, the section mechanics, EP on its own mesh), None when it can. Checkpoints and
+    ``--resume`` run on any number of ranks (the checkpoint holds the partition-independent state,
+    :mod:`colontwin.twin.global_state`). Also checked by ``colontwin sweep --ranks K`` before it submits."""
+    if plan.is_study:
+        return f"study scenes run on one process: run {plan.scene!r} without mpiexec ({k} ranks)"
     if driver != "direct":
         return f"the FMI master (--driver {driver}) is serial: on {k} MPI ranks run --driver direct"
-    if ep_only(scene):
-        return f"EP-only scenes run on one process: run {scene.name!r} without mpiexec ({k} ranks)"
-    if scene.mechanics.model != "full":
-        return f"mechanics.model = {scene.mechanics.model!r} is serial: run it without mpiexec ({k} ranks)"
-    if scene.ep.mesh_preset != "same":  # the node transfer and the axial EP (its exchange) are serial
-        return (f"EP on its own mesh ([ep] mesh_preset = {scene.ep.mesh_preset!r}) is serial: on {k} MPI ranks run "
+    if plan.ep_only:
+        return f"EP-only scenes run on one process: run {plan.scene!r} without mpiexec ({k} ranks)"
+    if plan.mechanics_model != "full":
+        return f"mechanics.model = {plan.mechanics_model!r} is serial: run it without mpiexec ({k} ranks)"
+    if plan.ep_mesh_preset != "same":  # the node transfer and the axial EP (its exchange) are serial
+        return (f"EP on its own mesh ([ep] mesh_preset = {plan.ep_mesh_preset!r}) is serial: on {k} MPI ranks run "
                 "with --set ep.mesh_preset=same")
     return None
 
 
-def _ranks(scene: Scene, driver: str):
+def _ranks(plan: RunPlan, driver: str):
     """The communicator of the run (MPI.COMM_WORLD: under ``mpiexec -n K`` the in-process driver distributes the
     mesh over the K ranks; the components and the loop run on all of them, rank 0 writes). On K > 1: ValueError for
     what runs on one process only (:func:`serial_reason`); the other ranks log warnings and errors only."""
@@ -240,7 +233,7 @@ def _ranks(scene: Scene, driver: str):
     comm = MPI.COMM_WORLD
     if comm.size == 1:
         return comm
-    why = serial_reason(scene, driver, comm.size)
+    why = serial_reason(plan, driver, comm.size)
     if why:
         raise ValueError(why)
     if comm.rank != 0:
@@ -249,10 +242,10 @@ def _ranks(scene: Scene, driver: str):
     return comm
 
 
-def _twin_recording(loop: CoupledLoop, rec: Recorder, scene: Scene, writer) -> Callable[[float, float], None]:
-    """What the twin records after each communication step: counters, the HRM row, the fields on request."""
+def _twin_recording(loop: CoupledLoop, rec: Recorder, dt: float, writer) -> Callable[[float, float], None]:
+    """What the twin records after each communication step (``dt``: the EP step, s): counters, the HRM row, the
+    fields on request."""
     ep, mech, lumen = loop.by_name["ColonEP"], loop.by_name["ColonMechanics"], loop.by_name.get("ColonLumen")
-    dt = float(scene.ep.dt)
 
     def on_step(t: float, H: float) -> None:
         t0 = time.perf_counter()

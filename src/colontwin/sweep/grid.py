@@ -92,7 +92,7 @@ def check_ranks(specs: list[RunSpec], driver: str, k: int) -> None:
 
     for spec in specs:
         scene = _load(spec.scene, spec.sets)
-        why = serial_reason(scene, driver, k)
+        why = serial_reason(scenes.resolve_plan(scene), driver, k)
         if why:
             raise SweepError(f"--ranks {k}: run {spec.name}: {why}")
 

@@ -29,9 +29,6 @@ from colontwin.fmi.component import BlockComponent
 from colontwin.transfer import axial_interpolation as interpolation  # the P1 interpolant in z (its old name here)
 from colontwin.twin.components import EPDelegate
 
-#: the EP mesh preset that selects the axial EP
-AXIAL = "axial"
-
 
 def axial_nodes(length: float, cells: int) -> np.ndarray:
     """The z (cm) of the ``cells + 1`` equispaced nodes of the axial EP mesh on [0, length]."""
@@ -53,16 +50,11 @@ def check_axisymmetric_ep(scene) -> None:
                          f"{' and '.join(why)}; use a 3-D EP mesh ('same', 'quick', 'default' or 'fine')")
 
 
-def is_axial(scene) -> bool:
-    """Whether ``scene`` runs the axial EP."""
-    return scene is not None and str(scene.ep.mesh_preset) == AXIAL
-
-
-def u_s_stations(scene, length: float) -> np.ndarray | None:
+def u_s_stations(plan, length: float) -> np.ndarray | None:
     """The z (cm) at which ``u_s`` is exchanged when it is not the 3-D mesh's nodes: the axial EP's nodes with the
-    section mechanics; None otherwise."""
-    if is_axial(scene) and scene.mechanics.model == "axisymmetric":
-        return axial_nodes(length, int(scene.ep.axial_cells))
+    section mechanics (the run plan's ``u_s_axial``, ``ep_axial_cells``); None otherwise."""
+    if plan.u_s_axial:
+        return axial_nodes(length, plan.ep_axial_cells)
     return None
 
 

@@ -72,23 +72,25 @@ class TransferredEP(BlockComponent):
         self.inner.close()
 
 
-def ep_component(scene, geometry, preset: str, **kw) -> BlockComponent:
-    """The twin's EP component for ``scene`` with the mechanics on ``geometry`` (preset ``preset``): EPComponent on
-    ``geometry`` or, when ``[ep] mesh_preset`` names another preset, :class:`TransferredEP` on that preset's mesh of
-    the same tube and patch. ``kw``: EPComponent's keywords (patch_enabled, warmup, sensor_z)."""
+def ep_component(plan, scene, geometry, **kw) -> BlockComponent:
+    """The twin's EP component for the run ``plan`` (resolved from ``scene``, whose EP parameters and patch shape it
+    reads) with the mechanics on ``geometry`` (the plan's ``preset``): EPComponent on ``geometry`` or, when the
+    plan's ``ep_preset`` names another preset, :class:`TransferredEP` on that preset's mesh of the same tube and
+    patch ('axial': :class:`colontwin.twin.axial.AxialEPComponent`). ``kw``: EPComponent's keywords
+    (patch_enabled, warmup, sensor_z)."""
     from colontwin.geometry import build_preset
     from colontwin.twin.components import EPComponent
-    from colontwin.twin.specs import ep_preset
+    from colontwin.twin.names import AXIAL
 
-    name = ep_preset(scene, preset)
-    if name == "axial":  # the EP on the tube's axis: colontwin.twin.axial
+    name = plan.ep_preset
+    if name == AXIAL:  # the EP on the tube's axis: colontwin.twin.axial
         from colontwin.twin.axial import AxialEPComponent, check_axisymmetric_ep, u_s_stations
 
         check_axisymmetric_ep(scene)
         V, perm = p1_nodes(geometry)
-        stations = u_s_stations(scene, geometry.length)
+        stations = u_s_stations(plan, geometry.length)
         exchange = stations if stations is not None else node_coordinates(V, perm)[:, 2]
-        return AxialEPComponent(geometry.length, scene.ep.as_dict(), cells=int(scene.ep.axial_cells),
+        return AxialEPComponent(geometry.length, scene.ep.as_dict(), cells=plan.ep_axial_cells,
                                 exchange_z=exchange, n_nodes=perm.size, warmup=kw["warmup"], sensor_z=kw["sensor_z"])
     if name is None:
         return EPComponent(geometry, scene.ep.as_dict(), **kw)
