@@ -156,37 +156,35 @@ def _run(args: argparse.Namespace) -> int:
     out = Path(args.out or f"out/{scene.name}")
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out}: exists and is not a folder")
-    run = scene.run
     from colontwin.paths import repo_fmus_dir
+    from colontwin.scenes import resolve_plan
 
+    plan = resolve_plan(scene, preset)  # an EP mesh that is not built: a scene error (exit 2), before building
     kw = {"preset": preset, "progress": _progress(args), "log": args.log, "fields": args.fields}
-    if scene.study is not None:
+    if plan.is_study:
         if args.fields:
-            raise UsageError(f"--fields: the {run.mode} study writes no fields")
+            raise UsageError(f"--fields: the {plan.mode} study writes no fields")
         shown = ", ".join(f"{k} = {v}" for k, v in scene.study_settings(preset).items())
-        log.info("%s: the %s study (%s), in process (no FMU), preset %s: %s; outputs in %s/", scene.name, run.mode,
+        log.info("%s: the %s study (%s), in process (no FMU), preset %s: %s; outputs in %s/", scene.name, plan.mode,
                  scene.study.doc, preset, shown, out)
         kw["driver"] = args.driver  # None or 'direct': in process; 'fmpy': in process with a note
     else:
         driver = args.driver or "fmpy"
-        from colontwin.scenes import resolve_plan
-
-        plan = resolve_plan(scene, preset)  # an EP mesh that is not built: a scene error (exit 2), before building
         if plan.preset != preset:
             where = scene.origin("ep", "mesh_preset")
             log.info("%s: mechanics.model = 'axisymmetric' has no 3-D mesh of its own: the run's 3-D mesh is the EP's, "
-                     "ep.mesh_preset = %r (%s), not %r", scene.name, scene.ep.mesh_preset,
+                     "ep.mesh_preset = %r (%s), not %r", scene.name, plan.ep_mesh_preset,
                      "scene file" if where == scene.source else where or "default", preset)
             preset = kw["preset"] = plan.preset
-        if driver == "direct" and run.fmu_ranks > 1:
-            raise UsageError(f"run.fmu_ranks = {run.fmu_ranks} sets the FMUs' worker groups under the FMI master; "
+        if driver == "direct" and plan.fmu_ranks > 1:
+            raise UsageError(f"run.fmu_ranks = {plan.fmu_ranks} sets the FMUs' worker groups under the FMI master; "
                              "with --driver direct run on K ranks under mpiexec -n K")
         what = "EP alone" if plan.ep_only else "coupled"
         log.info("%s: preset %s, driver %s, %g s %s (H = %g s) after %g s EP warm-up; outputs in %s/", scene.name,
-                 preset, driver, run.t_end, what, run.H, run.warmup, out)
-        kw.update(driver=driver, t_end=run.t_end, fmu_dir=repo_fmus_dir())
+                 preset, driver, plan.t_end, what, plan.H, plan.warmup, out)
+        kw.update(driver=driver, t_end=plan.t_end, fmu_dir=repo_fmus_dir())
     try:
-        summary = _runners()[run.mode](scene, str(out), **kw)
+        summary = _runners()[plan.mode](scene, str(out), **kw)
     except KeyboardInterrupt as exc:
         raise RunInterrupted(exc, out) from None
     except Exception as exc:
