@@ -10,7 +10,7 @@ cycles, lint clean.
   of coupling, the twin, fmi or the face; ``paths``, ``mpi`` and ``errors`` import nothing of colontwin.
 * No import cycle among colontwin's modules, counting imports at module level and inside functions.
 * Tests import no benchmark script, only the benchmarks' helper modules (:data:`BENCHMARK_HELPERS`).
-* No module over :data:`MAX_LINES` lines (src, fmus, benchmarks, tools), except those in :data:`LONG_MODULES`.
+* No module over :data:`MAX_LINES` lines (src, fmus, benchmarks, tools).
 * ``ruff check`` (configuration in pyproject.toml) finds nothing.
 """
 
@@ -24,12 +24,12 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src" / "colontwin"
-COLON = ("geometry", "geometry_layered", "fibres", "ep", "mechanics", "manometry", "lumen", "parameters", "sampling",
+COLON = ("geometry", "geometry_patch", "geometry_layered", "fibres", "ep", "mechanics", "manometry", "lumen", "parameters", "sampling",
          "transfer", "scenes", "coupling", "studies", "twin", "export", "cli", "cli_parser", "check", "compare", "sweep")
 
 #: the layers by top-level name under colontwin (``paths``, ``mpi`` and ``errors`` sit below them all)
-PHYSICS = ("geometry", "geometry_layered", "fibres", "ep", "mechanics", "lumen", "manometry", "parameters", "sampling",
-           "transfer")
+PHYSICS = ("geometry", "geometry_patch", "geometry_layered", "fibres", "ep", "mechanics", "lumen", "manometry", "parameters",
+           "sampling", "transfer")
 FACE = ("cli", "cli_parser", "check", "compare", "sweep", "export")
 #: below every layer: import nothing of colontwin
 BASE = ("paths", "mpi", "errors")
@@ -162,17 +162,12 @@ def test_tests_import_no_benchmark_script():
 
 #: one concept per module: at most this many lines
 MAX_LINES = 400
-#: modules allowed over MAX_LINES for now, with why (issue 21: split them when their owners are done)
-LONG_MODULES = {
-    "src/colontwin/geometry.py": "the layered-mesh work changes it this session",
-}
 
 
 def test_no_module_is_over_the_line_limit():
     files = [*SRC.rglob("*.py"), *(ROOT / "fmus").glob("*.py"), *(ROOT / "benchmarks").glob("*.py"),
              *(ROOT / "tools").glob("*.py"), ROOT / "build_fmus.py"]
-    long = {str(p.relative_to(ROOT)): n for p in files if (n := len(p.read_text().splitlines())) > MAX_LINES}
-    over = {k: n for k, n in long.items() if k not in LONG_MODULES}
+    over = {str(p.relative_to(ROOT)): n for p in files if (n := len(p.read_text().splitlines())) > MAX_LINES}
     assert not over, f"modules over {MAX_LINES} lines (split them, one concept per module): {over}"
 
 

@@ -1,13 +1,8 @@
 """Idealised transverse colon: a hollow cylinder with a bio-printed patch on its inner wall (Section 4.1, Fig. 3).
 
 The tube axis is z (proximal end z = 0, distal end z = L), centred on x = y = 0; lengths in cm. The wall occupies
-r_i <= r <= r_o = r_i + wall_thickness. The optional patch is the set of wall points
-
-    (dz / r_max)^2 + (r_i dphi / r_min)^2 <= 1,    r_i <= r <= r_i + h,
-
-with dz = z - center_z and dphi the angle from ``center_angle`` (so the semi-axes are measured along the inner
-surface: r_max axial, r_min as arc length at r_i). Its lateral boundary is ruled by radial lines; its exact volume is
-pi r_min r_max h (1 + h / (2 r_i)), i.e. 6 % above pi r_min r_max h for the paper's patch (h = 0.3, r_i = 2.5).
+r_i <= r <= r_o = r_i + wall_thickness. The optional patch, an ellipse on the inner wall, its exact volume and its
+outline are :mod:`colontwin.geometry_patch` (``PatchSpec`` is importable from here too).
 
 The mesh is built with gmsh (OpenCASCADE): the patch is a conforming sub-volume (boolean fragment), a Distance +
 Threshold size field refines the patch and a margin around it while the global size stays ``mesh_size``. Meshing
@@ -37,6 +32,7 @@ import numpy as np
 from mpi4py import MPI
 
 from colontwin import paths
+from colontwin.geometry_patch import PatchSpec, _patch_outline, _positive
 
 TAGS = {"tissue": 1, "patch": 2, "inner": 11, "outer": 12, "proximal": 13, "distal": 14}
 
@@ -52,59 +48,6 @@ PRESETS: dict[str, dict[str, float]] = {
     "default": {"mesh_size": 0.5, "geometry_order": 2},
     "fine": {"mesh_size": 0.25, "geometry_order": 2},
 }
-
-_SPLINE_POINTS = 96  # control points of the patch outline (interpolating periodic cubic B-spline)
-
-
-def _positive(name: str, value: Any) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"parameter {name!r} must be a number, got {value!r}") from None
-    if not math.isfinite(x) or x <= 0.0:
-        raise ValueError(f"parameter {name!r} must be a positive finite length (cm), got {value!r}")
-    return x
-
-
-@dataclass(frozen=True)
-class PatchSpec:
-    """Elliptic patch on the inner wall. Semi-axes measured along the inner surface (cm): ``r_max`` axial,
-    ``r_min`` circumferential (arc length at r_i); ``thickness`` h radial (cm); ``center_z`` (cm);
-    ``center_angle`` (degrees, from +x towards +y)."""
-
-    r_min: float = 2.0
-    r_max: float = 3.0
-    thickness: float = 0.3
-    center_z: float = 25.0
-    center_angle: float = 0.0
-
-    def __post_init__(self) -> None:
-        for name in ("r_min", "r_max", "thickness"):
-            object.__setattr__(self, name, _positive(name, getattr(self, name)))
-        for name in ("center_z", "center_angle"):
-            x = float(getattr(self, name))
-            if not math.isfinite(x):
-                raise ValueError(f"parameter {name!r} must be finite, got {x}")
-            object.__setattr__(self, name, x)
-
-    @classmethod
-    def coerce(cls, patch: "PatchSpec | Mapping[str, Any] | None") -> "PatchSpec | None":
-        """Accept a PatchSpec, a mapping with (a subset of) its fields, or None."""
-        if patch is None or isinstance(patch, PatchSpec):
-            return patch
-        if isinstance(patch, Mapping):
-            known = {f.name for f in dataclasses.fields(cls)}
-            unknown = set(patch) - known
-            if unknown:
-                raise ValueError(f"unknown patch parameter(s): {sorted(unknown)}; known: {sorted(known)}")
-            return cls(**patch)
-        raise ValueError(f"parameter 'patch' must be a PatchSpec, a mapping or None, got {patch!r}")
-
-    def volume(self, inner_radius: float) -> float:
-        """Exact volume (cm^3) of the patch set: pi r_min r_max h (1 + h / (2 r_i))."""
-        h = self.thickness
-        return math.pi * self.r_min * self.r_max * h * (1.0 + h / (2.0 * inner_radius))
-
 
 @dataclass
 class ColonGeometry:
@@ -175,26 +118,6 @@ def default_cache_dir() -> Path:
 
 
 # --- gmsh construction ------------------------------------------------------------------------------------------
-
-
-def _patch_outline(occ, patch: PatchSpec, ri: float, radius: float) -> int:
-    """Wire of the patch outline lifted radially to ``radius``: an interpolating periodic cubic B-spline.
-
-    The control points are solved once in unit-radius xy coordinates; scaling xy by ``radius`` gives every outline
-    the same parametrisation, so the ruled surface between two outlines consists of exactly radial lines."""
-    n = _SPLINE_POINTS
-    t = 2.0 * np.pi * np.arange(n) / n
-    phi = math.radians(patch.center_angle) + (patch.r_min / ri) * np.sin(t)
-    X = np.stack([np.cos(phi), np.sin(phi), patch.center_z + patch.r_max * np.cos(t)], axis=1)
-    i = np.arange(n)
-    A = np.zeros((n, n))
-    A[i, i] = 4.0 / 6.0
-    A[i, (i - 1) % n] = 1.0 / 6.0
-    A[i, (i + 1) % n] = 1.0 / 6.0
-    C = np.linalg.solve(A, X)  # uniform cubic B-spline: curve(knot_i) = (C_{i-1} + 4 C_i + C_{i+1}) / 6 = X_i
-    pts = [occ.addPoint(radius * c[0], radius * c[1], c[2]) for c in C]
-    curve = occ.addBSpline(pts + [pts[0]], degree=3)
-    return occ.addWire([curve])
 
 
 def _classify_surface(tag: int, L: float, ri: float, ro: float) -> int | None:
