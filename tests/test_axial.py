@@ -12,7 +12,8 @@ import pytest
 
 from colontwin import scenes
 from colontwin.errors import SceneError
-from colontwin.twin.axial import AxialEPComponent, axial_nodes, check_axisymmetric_ep, interpolation, u_s_stations
+from colontwin.scenes.plan import check_axisymmetric_ep
+from colontwin.twin.axial import AxialEPComponent, axial_nodes, interpolation, u_s_stations
 
 #: a short, coarse axial run: 200 cells, 16 s of warm-up
 SMALL = {"ep": {"mesh_preset": "axial", "axial_cells": 200}, "run": {"warmup": 16.0, "t_end": 0.4}}
@@ -37,6 +38,8 @@ def test_refused_where_the_ep_depends_on_the_angle():
         check_axisymmetric_ep(scenes.load("non_cellularized", {"ep": {"mesh_preset": "axial"}}))
     with pytest.raises(SceneError, match="mechano-electric feedback"):
         check_axisymmetric_ep(scenes.load("healthy_3d", {"ep": {"mesh_preset": "axial", "mechano_electric_feedback": True}}))
+    with pytest.raises(SceneError, match="D_patch_factor = 0.01"):  # the run plan refuses it, before anything is built
+        scenes.resolve_plan(scenes.load("non_cellularized", {"ep": {"mesh_preset": "axial"}}), "quick")
     # with the section the exchange is at the axial nodes, with the 3-D mechanics at the 3-D nodes
     def stations(*scene):
         return u_s_stations(scenes.resolve_plan(scenes.load(*scene)), 50.0)

@@ -20,7 +20,7 @@ from typing import Any, Mapping
 from colontwin.errors import SceneError
 from colontwin.twin.names import AXIAL, DISPLACEMENT_LINK, R_PROFILE_LINK, SLAVES, TWO_WAY_LINK, U_S_LINK
 
-__all__ = ["COMPONENTS", "RunPlan", "resolve_plan"]
+__all__ = ["COMPONENTS", "RunPlan", "check_axisymmetric_ep", "resolve_plan"]
 
 #: The twin's components in the order Algorithm 1 steps them (Gauss-Seidel): :data:`colontwin.twin.names.SLAVES`.
 COMPONENTS = SLAVES
@@ -125,6 +125,21 @@ def _ep_own(scene, run_mesh: str, ep_only: bool) -> str | None:
     return name
 
 
+def check_axisymmetric_ep(scene) -> None:
+    """:class:`SceneError` when ``scene``'s EP is not a function of z alone (the axial EP,
+    :mod:`colontwin.twin.axial`, would not be its solution): the plan of a run on the axial EP checks it."""
+    ep = scene.ep
+    why = []
+    if scene.patch.patch_enabled and (float(ep.D_patch_factor) != 1.0 or float(ep.reaction_patch_factor) != 1.0):
+        why.append(f"the patch changes the EP (D_patch_factor = {ep.D_patch_factor}, reaction_patch_factor = "
+                   f"{ep.reaction_patch_factor})")
+    if bool(ep.mechano_electric_feedback):
+        why.append("the mechano-electric feedback is on (the deformation varies with the angle)")
+    if why:
+        raise SceneError(f"scene {scene.name}: [ep] mesh_preset = 'axial' needs an EP that depends on z alone, but "
+                         f"{' and '.join(why)}; use a 3-D EP mesh ('same', 'quick', 'default' or 'fine')")
+
+
 def _links(scene, components: tuple[str, ...], coupling: str) -> tuple[Link, ...]:
     """``u_s`` EP -> mechanics; ``displacement`` mechanics -> EP only with mechano-electric feedback (without it EP
     never reads the block: neither the master nor libcosim should move 3N values per step for nothing);
@@ -174,7 +189,8 @@ def resolve_plan(scene, preset: str = "quick", *, t_end: float | None = None,
                  length: float = TUBE_LENGTH) -> RunPlan:
     """The plan of ``scene`` (a :class:`colontwin.scenes.Scene`; None: the bare FMUs) run on the geometry ``preset``,
     for ``t_end`` s (default the scene's) on a tube of ``length`` cm. :class:`SceneError` for an EP-only run asked
-    for an EP mesh other than ``preset`` (there ``--preset`` is the EP's mesh)."""
+    for an EP mesh other than ``preset`` (there ``--preset`` is the EP's mesh) and for an axial EP that does not
+    depend on z alone (:func:`check_axisymmetric_ep`)."""
     if scene is None:
         return _bare(preset, length)
     from colontwin.lumen.grid import cell_centres
@@ -189,6 +205,8 @@ def resolve_plan(scene, preset: str = "quick", *, t_end: float | None = None,
     model = str(scene.mechanics.model)
     run_mesh = _run_mesh(scene, preset, twin_run)
     ep_own = _ep_own(scene, run_mesh, ep_only)
+    if twin_run and ep_own == AXIAL:
+        check_axisymmetric_ep(scene)
     if study:
         components: tuple[str, ...] = ()
     elif ep_only:

@@ -6,9 +6,9 @@ On the healthy tube the two-layer model has no angular or radial source of varia
 the solution of the 3-D problem is a function of (z, t) alone, and it is the solution of the same equations on the
 interval [0, L] (the no-flux ends are the tube's ends). :class:`AxialEPComponent` runs :class:`colontwin.ep.EPSolver`
 on a uniform interval mesh of ``axial_cells`` P1 cells: its mesh and time refinement is nearly free, where the 3-D
-mesh's costs a tetrahedral mesh of the wall. It is refused where the EP is not axisymmetric: a patch that changes
-the EP (``D_patch_factor`` or ``reaction_patch_factor`` not 1), and the mechano-electric feedback (the deformation
-varies with the angle in 3-D).
+mesh's costs a tetrahedral mesh of the wall. The run plan refuses it where the EP is not axisymmetric
+(``colontwin.scenes.plan.check_axisymmetric_ep``): a patch that changes the EP (``D_patch_factor`` or
+``reaction_patch_factor`` not 1), and the mechano-electric feedback (the deformation varies with the angle in 3-D).
 
 The exchange (``u_s``): with the section mechanics (``[mechanics] model = "axisymmetric"``) u_s is exchanged at the
 axial nodes themselves (:func:`u_s_stations`), and the section reads it at its nodes' Z by the same P1 interpolant:
@@ -24,7 +24,6 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from colontwin.errors import SceneError
 from colontwin.fmi.component import BlockComponent
 from colontwin.transfer import axial_interpolation as interpolation  # the P1 interpolant in z (its old name here)
 from colontwin.twin.components import EPDelegate
@@ -33,21 +32,6 @@ from colontwin.twin.components import EPDelegate
 def axial_nodes(length: float, cells: int) -> np.ndarray:
     """The z (cm) of the ``cells + 1`` equispaced nodes of the axial EP mesh on [0, length]."""
     return np.linspace(0.0, float(length), int(cells) + 1)
-
-
-def check_axisymmetric_ep(scene) -> None:
-    """:class:`colontwin.errors.SceneError` when ``scene``'s EP is not a function of z alone (the axial EP would
-    not be its solution)."""
-    ep = scene.ep
-    why = []
-    if scene.patch.patch_enabled and (float(ep.D_patch_factor) != 1.0 or float(ep.reaction_patch_factor) != 1.0):
-        why.append(f"the patch changes the EP (D_patch_factor = {ep.D_patch_factor}, reaction_patch_factor = "
-                   f"{ep.reaction_patch_factor})")
-    if bool(ep.mechano_electric_feedback):
-        why.append("the mechano-electric feedback is on (the deformation varies with the angle)")
-    if why:
-        raise SceneError(f"scene {scene.name}: [ep] mesh_preset = 'axial' needs an EP that depends on z alone, but "
-                         f"{' and '.join(why)}; use a 3-D EP mesh ('same', 'quick', 'default' or 'fine')")
 
 
 def u_s_stations(plan, length: float) -> np.ndarray | None:

@@ -3,7 +3,7 @@ per run plan, and the SSP package that lists them.
 
 Everything here reads a run plan (``colontwin.scenes.resolve_plan``: the components, the run's mesh and the EP's,
 the lumen stations, the links, the parameter values, H and t_end), and the scene object only for what the FMUs
-carry of it (its name, patch shape and geometry, the axial EP's check): nothing here decides a scene question, and
+carry of it (its name, patch shape and geometry): nothing here decides a scene question, and
 the twin does not import ``colontwin.scenes`` (the caller resolves the plan and passes it in).
 
 Both FMUs carry the same mesh (``resources/colon.msh`` + ``colon.json``, written by ``colontwin.geometry``) so each
@@ -52,9 +52,6 @@ def colon_specs(adapters: str | Path, plan, scene=None) -> list[FmuSpec]:
               "lumen_load": plan.two_way}
     own = {}  # ColonEP on its own preset ([ep] mesh_preset): that mesh too, exchanging at colon.msh's nodes
     if plan.ep_preset == AXIAL:  # the EP on the tube's axis (colontwin.twin.axial): no mesh, its cells baked in
-        from colontwin.twin.axial import check_axisymmetric_ep
-
-        check_axisymmetric_ep(scene)
         config.update(ep_axial_cells=plan.ep_axial_cells, u_s_axial=plan.u_s_axial)
     elif plan.ep_preset is not None:
         ep_geo = build_preset(plan.ep_preset, patch=patch)

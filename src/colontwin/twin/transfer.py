@@ -84,9 +84,8 @@ def ep_component(plan, scene, geometry, **kw) -> BlockComponent:
 
     name = plan.ep_preset
     if name == AXIAL:  # the EP on the tube's axis: colontwin.twin.axial
-        from colontwin.twin.axial import AxialEPComponent, check_axisymmetric_ep, u_s_stations
+        from colontwin.twin.axial import AxialEPComponent, u_s_stations
 
-        check_axisymmetric_ep(scene)
         V, perm = p1_nodes(geometry)
         stations = u_s_stations(plan, geometry.length)
         exchange = stations if stations is not None else node_coordinates(V, perm)[:, 2]
