@@ -85,14 +85,14 @@ def validate(spec: RunSpec) -> None:
     _load(spec.scene, spec.sets)
 
 
-def check_ranks(specs: list[RunSpec], driver: str, k: int) -> None:
-    """SweepError naming the first run that cannot run on ``k > 1`` MPI ranks
-    (:func:`colontwin.coupling.scene.serial_reason`)."""
+def check_ranks(specs: list[RunSpec], driver: str, k: int, preset: str = "quick") -> None:
+    """SweepError naming the first run that cannot run on ``k > 1`` MPI ranks on ``preset``
+    (:func:`colontwin.coupling.scene.serial_reason` of the run's plan)."""
     from colontwin.coupling.scene import serial_reason
 
     for spec in specs:
         scene = _load(spec.scene, spec.sets)
-        why = serial_reason(scenes.resolve_plan(scene), driver, k)
+        why = serial_reason(scenes.resolve_plan(scene, preset), driver, k)
         if why:
             raise SweepError(f"--ranks {k}: run {spec.name}: {why}")
 

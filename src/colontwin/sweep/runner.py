@@ -29,7 +29,7 @@ def start(folder: str | Path, scene_args: list[str], axes: list[str], sets: list
     opts.check()
     specs = grid.plan(scene_args, axes, sets)
     if opts.ranks > 1:
-        grid.check_ranks(specs, driver, opts.ranks)
+        grid.check_ranks(specs, driver, opts.ranks, preset)
     folder = Path(folder)
     if folder.exists() and not folder.is_dir():
         raise SweepError(f"--out {folder}: exists and is not a folder")
@@ -54,7 +54,7 @@ def resume(folder: str | Path, opts: ClusterOptions, progress: bool = True) -> t
     opts = ClusterOptions(**{**opts.__dict__, "ranks": manifest.settings["ranks"]})
     opts.check()
     if opts.ranks > 1:
-        grid.check_ranks(manifest.specs(), manifest.settings["driver"], opts.ranks)
+        grid.check_ranks(manifest.specs(), manifest.settings["driver"], opts.ranks, manifest.settings["preset"])
     return manifest, execute(manifest, opts, progress)
 
 
