@@ -65,12 +65,20 @@ def test_lame_map_unchanged_against_the_committed_reference(run):
     run at commit 52c5b6e, solver 'default' with re-solves to 1e-6; 6 digits; rewritten on branch mpi, still with
     re-solves to 1e-6, when a sensor point on a facet shared by cells began to read their mean: 1.8e-2 kPa at most,
     docs/model/manometry.md; rewritten once more when the EP's default scheme became the second-order 'strang',
-    whose warmed-up state differs from eq. 18's: up to 0.1 kPa at t = 0.8 s, docs/model/ep.md; and when gmsh was pinned
-    at 4.15.2, whose quick mesh differs from 4.13's: 0.031 kPa). Tolerance 2e-4 of
+    whose warmed-up state differs from eq. 18's: up to 0.1 kPa at t = 0.8 s, docs/model/ep.md). gmsh 4.15.2 meshes the
+    quick preset in one of two ways depending on the machine (docs/model/geometry.md, 'Meshes differ between
+    machines'): 3637 vertices here (tests/data/lame_regression_quick_p1_3637.csv, byte-equal to the map recorded
+    before the pin), another on the machine that recorded lame_regression_quick_p1.csv (0.031 kPa apart). The
+    reference is the one recorded on this run's mesh. Tolerance 2e-4 of
     the peak: the re-solve tolerance 1e-3 costs ~1e-4 of the peak (docs/model.md, mechanics) plus the CSV rounding;
     a change of the model or of the mesh shows as >1e-2."""
+    from colontwin.geometry import build_preset
+
     out, _ = run
-    ref = _csv(Path(__file__).parent / "data" / "lame_regression_quick_p1.csv")
+    vertices = build_preset("quick").mesh.topology.index_map(0).size_global  # cached by the run
+    data = Path(__file__).parent / "data"
+    recorded = data / f"lame_regression_quick_p1_{vertices}.csv"
+    ref = _csv(recorded if recorded.exists() else data / "lame_regression_quick_p1.csv")
     lame = _csv(out / "hrm_lame.csv")
     assert lame.shape == ref.shape and np.allclose(lame[:, 0], ref[:, 0])
     assert np.abs(lame[:, 1:] - ref[:, 1:]).max() <= 2e-4 * np.abs(ref[:, 1:]).max()
