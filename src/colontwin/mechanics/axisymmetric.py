@@ -103,6 +103,9 @@ class AxisymmetricModel(MechanicsModel):
     :data:`DEFAULT_QUADRATURE`.
     """
 
+    #: Lagrange degree of u_s's space (1: the pressure's P1)
+    u_s_degree = 1
+
     def __init__(self, mesh, fibres, mech, patch, *, cell_tags=None, facet_tags=None, patch_cells=None,
                  quadrature_degree: int | None = None, ends: str = "roller", dirichlet=None, lumen_load: bool = False):
         if patch.patch_enabled:
@@ -122,7 +125,7 @@ class AxisymmetricModel(MechanicsModel):
 
         self.V_u = fem.functionspace(mesh, ("Lagrange", k, (2,)))
         self.Q = fem.functionspace(mesh, ("Lagrange", 1))
-        self.V_us = self.Q
+        self.V_us = self.Q if self.u_s_degree == 1 else fem.functionspace(mesh, ("Lagrange", self.u_s_degree))
         self.V_1 = fem.functionspace(mesh, ("Lagrange", 1, (2,)))
         self.u, self.p = fem.Function(self.V_u, name="u"), fem.Function(self.Q, name="p")
         self.u_s = fem.Function(self.V_us, name="u_s")

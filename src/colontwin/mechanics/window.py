@@ -1,0 +1,141 @@
+"""The 3-D window: the wall around the patch in 3-D, the rest of the tube as the (r, z) section (issue 20).
+
+The patch breaks the axisymmetry only near itself: St Venant's principle says a self-equilibrated disturbance of
+the wall decays with the distance from it. So the tube is solved twice per evaluation:
+
+1. the whole tube as the axisymmetric (r, z) section (:class:`colontwin.mechanics.axisymmetric.AxisymmetricSolver`,
+   no patch): cheap, and it resolves the axial features of the hoop stress (0.125 cm cells at n_r = 4);
+2. the window z_a <= z <= z_b around the patch in 3-D (a layered wall, :func:`colontwin.geometry_layered.build_layered`
+   on a tube of length z_b - z_a, the patch in its middle), with the section's displacement prescribed on both end
+   faces (revolved to their angle, :class:`colontwin.transfer.SectionRevolve`): one-way, section -> window.
+
+What the window misses is the patch's effect on the tube outside it; it is small when the window is longer than
+the patch's decay length, which :func:`colontwin.mechanics.window` users measure by growing the window
+(benchmarks/mech_window.py). The readings: the rings inside the window read the 3-D wall, the others the section.
+
+Units: cm, kPa; z is the tube's axial coordinate (the window's mesh is local, z - z_a).
+"""
+
+from __future__ import annotations
+
+from typing import Mapping
+
+import dolfinx_solver  # noqa: F401  (must precede dolfinx / petsc4py)
+
+import numpy as np
+from dolfinx import fem
+
+__all__ = ["SectionWindow"]
+
+
+class SectionWindow:
+    """The section of the whole tube and a 3-D window [z_a, z_b] (cm) around the patch, solved in turn.
+
+    ``params``: mechanics and patch parameters (as :class:`colontwin.mechanics.MechanicsSolver`'s; the section
+    drops the patch); ``patch``: the :class:`colontwin.geometry.PatchSpec` on the tube (its ``center_z`` in tube
+    coordinates, inside the window); ``sensor_z``: the readings' axial positions (cm); ``mesh_size``, ``n_r``,
+    ``aspect``, ``patch_mesh_size`` (default ``mesh_size``: no extra refinement at the patch): the window's layered
+    mesh (``colontwin.geometry_layered.build_layered``, tetrahedra);
+    ``section_cells``: the section's cells through the wall (square cells along z). ``solver_kw`` goes to both
+    solvers (``solver``, ``quadrature_degree``, ...)."""
+
+    def __init__(self, params: Mapping, patch, *, window: tuple[float, float], sensor_z: np.ndarray,
+                 length: float = 50.0, inner_radius: float = 2.5, wall_thickness: float = 0.5,
+                 mesh_size: float = 0.125, n_r: int = 4, aspect: float = 4.0, patch_mesh_size: float | None = None,
+                 section_cells: int = 4,
+                 cache_dir=None, **solver_kw):
+        from dataclasses import replace
+
+        from colontwin.geometry import TAGS
+        from colontwin.geometry_layered import build_layered
+        from colontwin.manometry.sensors import AxisymmetricSensors, RingSensors
+        from colontwin.mechanics.axisymmetric import AxisymmetricSolver
+        from colontwin.mechanics.solver import MechanicsSolver
+        from colontwin.transfer import SectionRevolve
+
+        z_a, z_b = (float(v) for v in window)
+        if not 0.0 < z_a < z_b < float(length):
+            raise ValueError(f"the window must lie inside the tube, 0 < z_a < z_b < {length}, got {window}")
+        if patch is not None and not z_a + patch.r_max < patch.center_z < z_b - patch.r_max:
+            raise ValueError(f"the patch (z = {patch.center_z} +- {patch.r_max} cm) must lie inside the window {window}")
+        self.z_a, self.z_b, self.length = z_a, z_b, float(length)
+        ri, ro = float(inner_radius), float(inner_radius) + float(wall_thickness)
+        params = dict(params)
+        self.section = AxisymmetricSolver({**params, "patch_enabled": False}, r_inner=ri, r_outer=ro,
+                                          length=self.length, n_r=int(section_cells), **solver_kw)
+        local = None if patch is None else replace(patch, center_z=patch.center_z - z_a)
+        self.geometry = build_layered(length=z_b - z_a, inner_radius=ri, wall_thickness=float(wall_thickness),
+                                      mesh_size=float(mesh_size), patch=local, n_r=int(n_r), aspect=float(aspect),
+                                      cell="tetrahedron", cache_dir=cache_dir,
+                                      patch_mesh_size=float(mesh_size if patch_mesh_size is None else patch_mesh_size))
+        self._g = None  # the end faces' prescribed displacement (a Function on the window's V_u)
+
+        def ends(V_u):
+            self._g = fem.Function(V_u, name="u_ends")
+            tdim = V_u.mesh.topology.dim
+            facets = np.concatenate([self.geometry.facet_tags.find(TAGS[k]) for k in ("proximal", "distal")])
+            dofs = fem.locate_dofs_topological(V_u, tdim - 1, facets)
+            self._end_dofs = dofs
+            return [fem.dirichletbc(self._g, dofs)]
+
+        self.window = MechanicsSolver.from_geometry(self.geometry, None, params, ends="none", dirichlet=ends,
+                                                    **solver_kw)
+        V_u = self.window.model.V_u
+        bs = V_u.dofmap.index_map_bs
+        x = V_u.tabulate_dof_coordinates()[self._end_dofs] + np.array([0.0, 0.0, z_a])
+        self._revolve_ends = SectionRevolve(self.section.model.V_u, x)
+        self._bs = bs
+        # the window's start of each solve: its last state plus the section's change, revolved (the end faces'
+        # new values, and the near-axisymmetric part of the interior's change; the first solve from rest starts
+        # on the section's state, 0.4 cm of axial shift at the ends that Newton from u = 0 does not survive)
+        offset = np.array([0.0, 0.0, z_a])
+        self._revolve_all = SectionRevolve(self.section.model.V_u, V_u.tabulate_dof_coordinates() + offset)
+        from colontwin.sampling import PointSampler
+
+        Xq = self.window.model.Q.tabulate_dof_coordinates() + offset
+        self._sample_p = PointSampler(self.section.model.Q, np.stack([np.hypot(Xq[:, 0], Xq[:, 1]), Xq[:, 2],
+                                                                        np.zeros(len(Xq))], axis=-1))
+        self._du = fem.Function(self.section.model.V_u)
+        self._dp = fem.Function(self.section.model.Q)
+        self._sec_u = self.section.model.u.x.array.copy()
+        self._sec_p = self.section.model.p.x.array.copy()
+        self.z_section = self.section.nodes()[:, 1]
+        self.z_window = self.window.model.V_us.tabulate_dof_coordinates()[:, 2] + z_a
+        z = np.asarray(sensor_z, dtype=float)
+        self.sensor_z = z
+        self.inside = (z > z_a) & (z < z_b)
+        self.section_sensors = AxisymmetricSensors(self.section, z)
+        self.window_sensors = RingSensors(self.window, z[self.inside] - z_a, ri, ro)
+
+    def solve(self, u_s_of_z) -> tuple:
+        """Both solves for the SMC potential ``u_s_of_z`` (a callable of z in cm, vectorised; dimensionless):
+        the section, then the window with the section's displacement on its ends. Returns both SolveReports."""
+        first = self.section.solve(u_s_of_z(self.z_section))
+        sec, win = self.section.model, self.window.model
+        self._du.x.array[:] = sec.u.x.array - self._sec_u
+        self._dp.x.array[:] = sec.p.x.array - self._sec_p
+        self._sec_u, self._sec_p = sec.u.x.array.copy(), sec.p.x.array.copy()
+        win.u.x.array[:] += self._revolve_all(self._du).ravel()
+        win.p.x.array[:] += self._sample_p(self._dp).ravel()
+        values = self._revolve_ends(sec.u)  # (n_end_dofs, 3)
+        # locate_dofs_topological on a blocked space returns block indices: one row of 3 components each
+        arr = self._g.x.array.reshape(-1, self._bs)
+        arr[self._end_dofs] = values
+        self._g.x.scatter_forward()
+        second = self.window.solve(u_s_of_z(self.z_window))
+        return first, second
+
+    def measure(self) -> dict:
+        """The readings at ``sensor_z``: the window's rings inside the window, the section outside (p_sensor kPa,
+        r_inner, r_outer cm, sigma_c kPa), and ``inside`` (bool per sensor)."""
+        out = self.section_sensors.measure()
+        win = self.window_sensors.measure()
+        out = {k: np.array(v, dtype=float) for k, v in out.items()}
+        for k, v in win.items():
+            out[k][self.inside] = v
+        out["inside"] = self.inside.copy()
+        return out
+
+    def close(self) -> None:
+        for s in (self.section, self.window):
+            s.close()

@@ -1,0 +1,77 @@
+"""The 3-D window (colontwin.mechanics.window): its end faces carry the section's displacement exactly, the sensors
+outside it read the section, and on an axisymmetric load its Lame reading converges to the section's at order ~2 in
+the circumferential cell size (the lever that limits it, docs/model/mechanics.md 'The 3-D window')."""
+
+from __future__ import annotations
+
+import dolfinx_solver  # noqa: F401
+
+import numpy as np
+import pytest
+
+from colontwin import scenes
+from colontwin.geometry import PatchSpec
+from colontwin.manometry.lame import lame_pressure
+
+LENGTH, WINDOW, U_S = 10.0, (3.0, 7.0), 0.8
+SENSORS = np.array([1.5, 4.0, 5.0, 6.0, 8.5])
+
+
+def _window(aspect: float, **kw):
+    from colontwin.mechanics.window import SectionWindow
+
+    scene = scenes.load("healthy_3d")
+    return SectionWindow(scene.mechanics_params(), None, window=WINDOW, sensor_z=SENSORS, length=LENGTH,
+                         mesh_size=0.5, n_r=4, aspect=aspect, section_cells=16, **kw)
+
+
+@pytest.fixture(scope="module")
+def readings():
+    """The uniform contraction u_s = 0.8 solved at two circumferential sizes (1.0 and 0.5 cm; 0.5 cm along z): the window's
+    readings, the section's, and the end faces' largest mismatch against the section (cm)."""
+    out = {}
+    for aspect in (2.0, 1.0):
+        sw = _window(aspect)
+        sw.solve(lambda z: np.full_like(z, U_S))
+        m = sw.measure()
+        sec = sw.section_sensors.measure()
+        u = sw.window.model.u.x.array.reshape(-1, 3)[sw._end_dofs]
+        mismatch = float(np.abs(u - sw._revolve_ends(sw.section.model.u)).max())
+        out[aspect] = (m, sec, mismatch)
+        sw.close()
+    return out
+
+
+def _lame(m):
+    return lame_pressure(m["sigma_c"], m["r_inner"], m["r_outer"])
+
+
+def test_ends_carry_the_section_and_outside_sensors_read_it(readings):
+    m, sec, mismatch = readings[1.0]
+    assert mismatch < 1e-12
+    assert list(m["inside"]) == [False, True, True, True, False]
+    out = ~m["inside"]
+    for k in ("sigma_c", "r_inner", "r_outer"):
+        assert np.array_equal(m[k][out], np.asarray(sec[k])[out])
+
+
+def test_lame_converges_to_the_section_in_the_circumferential_size(readings):
+    err = {}
+    for aspect, (m, sec, _) in readings.items():
+        p, p_sec = _lame(m)[m["inside"]], _lame(sec)[m["inside"]]
+        err[aspect] = np.linalg.norm(p - p_sec) / np.linalg.norm(p_sec)
+    order = np.log2(err[2.0] / err[1.0])
+    assert order > 1.5, err
+    assert err[1.0] < 0.005, err
+    m, sec, _ = readings[1.0]
+    assert np.abs(m["r_inner"] - np.asarray(sec["r_inner"]))[m["inside"]].max() < 1e-3
+
+
+def test_window_refuses_a_patch_outside_it():
+    from colontwin.mechanics.window import SectionWindow
+
+    patch = PatchSpec(center_z=3.5, r_max=1.0)
+    with pytest.raises(ValueError, match="inside the window"):
+        SectionWindow({}, patch, window=WINDOW, sensor_z=SENSORS, length=LENGTH)
+    with pytest.raises(ValueError, match="inside the tube"):
+        SectionWindow({}, None, window=(0.0, 4.0), sensor_z=SENSORS, length=LENGTH)
