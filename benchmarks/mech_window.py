@@ -35,7 +35,12 @@ SECTIONS = [("ref", 16, 1600, 1), ("s8-1600", 8, 1600, 1), ("s8-800", 8, 800, 1)
 #: (tag, scene, axial mesh size cm, n_r, aspect, window z_a, z_b cm): the 3-D window on the healthy tube (patch
 #: meshed, its material the host's), read at the 36 sensors
 WINDOWS = [("w0.5-nr2-a2", "healthy_3d", 0.5, 2, 2.0, 14.0, 36.0),
-           ("w0.125-nr2-a4", "healthy_3d", 0.125, 2, 4.0, 19.0, 31.0)]
+           ("w0.125-nr2-a4", "healthy_3d", 0.125, 2, 4.0, 19.0, 31.0),
+           ("w0.125-nr2-a4-8cm", "healthy_3d", 0.125, 2, 4.0, 21.0, 29.0),
+           ("w0.125-nr2-a2-8cm", "healthy_3d", 0.125, 2, 2.0, 21.0, 29.0),
+           ("w0.125-nr4-a4-8cm", "healthy_3d", 0.125, 4, 4.0, 21.0, 29.0)]
+#: windows solved longer than --steps: (solves, stride in samples)
+LONGER = {"w0.125-nr4-a4-8cm": (12, 5)}
 #: the patch's decay (St Venant): one long window with and without the stiff patch, read every 0.25 cm along z
 DECAY = [("d-healthy", "healthy_3d", 0.25, 2, 2.0, 12.0, 38.0), ("d-stiff", "stiff_patch", 0.25, 2, 2.0, 12.0, 38.0)]
 DECAY_Z = np.arange(12.25, 37.8, 0.25)
@@ -100,7 +105,7 @@ def run_section(tag: str, n_r: int, n_z: int, degree: int) -> None:
 
 
 def run_window(tag: str, scene_name: str, mesh_size: float, n_r: int, aspect: float, z_a: float, z_b: float,
-               steps: int) -> None:
+               steps: int, stride: int = 1) -> None:
     import dolfinx_solver  # noqa: F401
 
     from colontwin import scenes
@@ -112,7 +117,7 @@ def run_window(tag: str, scene_name: str, mesh_size: float, n_r: int, aspect: fl
     decay = tag.startswith("d-")
     sw = SectionWindow(scene.mechanics_params(), scene.patch_spec(), window=(z_a, z_b),
                        sensor_z=DECAY_Z if decay else sensor_z(50.0), mesh_size=mesh_size, n_r=n_r, aspect=aspect)
-    first, stride = int(round(T_ERR / DT_SAMPLE)), DECAY_STRIDE if decay else 1
+    first, stride = int(round(T_ERR / DT_SAMPLE)), DECAY_STRIDE if decay else stride
     ks = list(range(first, first + stride * steps, stride))
     rows, times = [], []
     for k in ks:
@@ -125,14 +130,15 @@ def run_window(tag: str, scene_name: str, mesh_size: float, n_r: int, aspect: fl
           cells=sw.geometry.mesh.topology.index_map(3).size_global)
 
 
-def errors(ref, run) -> dict:
+def errors(ref, run, like=None) -> dict:
     """Lame rel L2 and peak error, max abs r_inner error (cm), over the run's samples at t >= T_ERR and its inside
-    sensors (all without a window)."""
+    sensors (all without a window); ``like``: a window run whose samples and inside sensors to use instead."""
     from colontwin.manometry.lame import lame_pressure
 
-    k = run["k"][run["k"] >= int(round(T_ERR / DT_SAMPLE))]
+    on = run if like is None else like
+    k = on["k"][on["k"] >= int(round(T_ERR / DT_SAMPLE))]
     sel = np.isin(run["k"], k)
-    ins = run["inside"] if "inside" in run.files else np.ones(run["sigma"].shape[1], bool)
+    ins = on["inside"] if "inside" in on.files else np.ones(run["sigma"].shape[1], bool)
     p_ref = lame_pressure(ref["sigma"][k], ref["ri"][k], ref["ro"][k])[:, ins]
     p = lame_pressure(run["sigma"][sel], run["ri"][sel], run["ro"][sel])[:, ins]
     return {"lame": float(np.linalg.norm(p - p_ref) / np.linalg.norm(p_ref)),
@@ -193,7 +199,7 @@ def report() -> None:
     ref = np.load(OUT / "ref.npz")
     results = {}
     lines = ["| model | mesh | dofs | samples x sensors | solve (s, median) | peak memory (GB) | Lame rel L2 | Lame peak "
-             "| max abs(dr_inner) (cm) |", "|---|---|---|---|---|---|---|---|---|"]
+             "| max abs(dr_inner) (cm) | the section at the same n_r, n_z = 400, there |", "|---|---|---|---|---|---|---|---|---|---|"]
     for tag, n_r, n_z, deg in SECTIONS[1:]:
         if not (OUT / f"{tag}.npz").exists():
             continue
@@ -202,19 +208,21 @@ def report() -> None:
         results[tag] = {**e, "solve_s": float(np.median(run["times"])), "dofs": int(run["dofs"])}
         lines.append(f"| section | n_r = {n_r}, n_z = {n_z} ({50 / n_z:g} cm along z), u_s P{deg} | {int(run['dofs'])} "
                      f"| {e['samples']} x {e['sensors']} | {np.median(run['times']):.2f} | {float(run['rss_gb']):.2f} "
-                     f"| {100 * e['lame']:.2f} % | {100 * e['lame_peak']:.2f} % | {e['r_inner']:.1e} |")
+                     f"| {100 * e['lame']:.2f} % | {100 * e['lame_peak']:.2f} % | {e['r_inner']:.1e} | |")
     for tag, _, ms, n_r, aspect, z_a, z_b in WINDOWS:
         if not (OUT / f"{tag}.npz").exists():
             continue
         run = np.load(OUT / f"{tag}.npz")
         e = errors(ref, run)
         warm = float(np.median(run["times"][1:])) if len(run["times"]) > 1 else float(run["times"][0])
-        results[tag] = {**e, "solve_s": warm, "dofs": int(run["dofs"])}
+        twin = OUT / f"s{n_r}-400.npz"  # the section at the window's n_r and axial size
+        same = errors(ref, np.load(twin), like=run)["lame"] if twin.exists() else np.nan
+        results[tag] = {**e, "solve_s": warm, "dofs": int(run["dofs"]), "section_same_lame": same}
         lines.append(f"| window [{z_a:g}, {z_b:g}] cm + section n_r = 4 | layered P2 tetrahedra, {ms:g} cm along z, "
                      f"{aspect * ms:g} cm around, n_r = {n_r} ({int(run['cells'])} cells) | {int(run['dofs'])} "
                      f"| {e['samples']} x {e['sensors']} | {warm:.1f} (first {run['times'][0]:.0f}) "
                      f"| {float(run['rss_gb']):.2f} | {100 * e['lame']:.2f} % | {100 * e['lame_peak']:.2f} % "
-                     f"| {e['r_inner']:.1e} |")
+                     f"| {e['r_inner']:.1e} | {100 * same:.2f} % |")
     decay_text, results["decay"] = decay()
     (OUT / "results.json").write_text(json.dumps(results, indent=1) + "\n")
     text = f"""# The real slow wave replayed: axial resolution, u_s's space and the 3-D window
@@ -231,16 +239,29 @@ Generated by `benchmarks/mech_window.py` ({machine()}). {__doc__.split(chr(10) +
 
 READING = """**Reading the table.**
 
-* *The Lame reading is limited by the axial size of the wall's cells, not by how u_s reaches them.* The section at
-  n_r = 4 is 24.5 % off at 0.5 cm along z, 10.6 % at 0.25 cm, 3.8 % at 0.125 cm (the default). Giving the 0.5 cm
-  section u_s in P2 or P3 (u_s at 0.25 / 0.17 cm, gamma at the quadrature points from it) leaves 24.1 %: dropped.
-  It moves r_inner (1.7e-2 -> 6.8e-3 cm), which the catheter reads, but not the hoop stress.
+* *The section's Lame reading is limited by the axial size of the wall's cells, not by how u_s reaches them.* At
+  n_r = 4 it is 24.5 % off at 0.5 cm along z, 10.6 % at 0.25 cm and 3.9 % at 0.125 cm (the default). Giving the
+  0.5 cm section u_s in P2 or P3 (gamma at the quadrature points from it) leaves 24.1 %: dropped. It moves r_inner
+  (1.7e-2 -> 6.8e-3 cm), which the catheter reads, but not the hoop stress.
 * *The 3-D window* (the patch's neighbourhood in 3-D, the section's displacement on its end faces, the rest of the
-  tube the section's) reproduces the section's wall motion at 0.125 cm along z (r_inner within 1e-3 cm), and its
-  Lame reading is 12 % off with 0.5 cm cells around (the section at the same axial and radial size: 3.5 % at the
-  same sensors and samples). Its circumferential size is the next lever (the 0.25 cm row, where measured).
-* *Cost:* a warm solve of the 12 cm window at 0.125 cm along z is ~10 s here (0.2 M dofs, 3.6 GB); 60 s of a scene
-  at H = 0.05 s is 1200 solves, ~3.5 h: the 30-minute target of issue 20 is missed by ~7x on this lever alone.
+  tube the section's) follows the section's wall motion at 0.125 cm along z (r_inner within 6e-4 to 8e-4 cm, the
+  section n_r = 4's own error over the tube 8.6e-4 cm). Its Lame reading is set by the layers through the wall:
+  at two layers it is 12-13 % off whether the cells are 0.5 or 0.25 cm around (the section at two layers: 3.5-3.7 %
+  at the same sensors and samples; tetrahedra split from prisms resolve the through-wall stress less well than the
+  section's cells), at four layers 6.2 % over 12 samples across 5.5 s (the section at four layers there: 4.5 %;
+  3.6 % over the first three samples). So the window at 0.125 cm, 0.5 cm around and n_r = 4 is within 1.7 points
+  of the section at the same resolution, and 6.2 % off the converged one: issue 20's 5 % is missed by 1.2 points.
+  The next levers (n_r = 8, or 0.0625 cm along z) double or quadruple its 0.26 M dofs: past this machine's LU.
+* *The decay* (the figure): the stiff patch's effect on the hoop stress and the Lame reading falls to 5 % of its
+  peak within 0.75 cm of the patch's axial edge and to 1 % within 2.0-2.5 cm: St Venant's decay, a window of the
+  patch's length plus 2.5 cm on each side (11 cm for r_max = 3) holds the stress reading to 1 %. Its effect on
+  r_inner does not decay that way: 30 % at the edge, 5 % at 3 cm, then a plateau of 2-3 % of its peak (1-2e-4 cm)
+  to the window's ends, where the patch-free section's ends force it to zero. That is a change of the whole tube's
+  radius that the one-way window cannot carry: the section outside does not see the patch (a two-way window, the
+  window's end tractions fed back to the section, would).
+* *Cost:* a warm solve of the 8 cm window at 0.125 cm, n_r = 4, is 14-17 s here (0.26 M dofs, 6.1 GB; the first,
+  with the factorisation's analysis, 3 min). 60 s of a scene at H = 0.05 s is 1200 solves, ~5 h: the 30-minute
+  target of issue 20 is missed by ~10x on this lever alone.
 """
 
 
@@ -248,6 +269,7 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split(chr(10))[0])
     ap.add_argument("--only", choices=["record", "sections", "windows", "decay", "report"], default=None)
     ap.add_argument("--steps", type=int, default=3, help="window solves (from t = 2 s, every 0.1 s)")
+    ap.add_argument("--stride", type=int, default=1, help="the window solves' spacing in samples of 0.1 s")
     ap.add_argument("--decay-steps", type=int, default=6, help="the decay windows' solves (from t = 2 s, every 1 s)")
     ap.add_argument("--variant", nargs="+", help=argparse.SUPPRESS)  # one variant, in its own process
     args = ap.parse_args(argv)
@@ -257,7 +279,7 @@ def main(argv=None) -> None:
             run_section(tag, *(int(v) for v in args.variant[2:5]))
         else:
             scene, ms, n_r, aspect, z_a, z_b = args.variant[2:8]
-            run_window(tag, scene, float(ms), int(n_r), float(aspect), float(z_a), float(z_b), args.steps)
+            run_window(tag, scene, float(ms), int(n_r), float(aspect), float(z_a), float(z_b), args.steps, args.stride)
         return
     me = [sys.executable, __file__]
     if args.only in (None, "record"):
@@ -267,7 +289,9 @@ def main(argv=None) -> None:
             subprocess.run(me + ["--variant", "section", tag, *map(str, v)], check=True)
     if args.only in (None, "windows"):
         for tag, *v in WINDOWS:
-            subprocess.run(me + ["--steps", str(args.steps), "--variant", "window", tag, *map(str, v)], check=True)
+            steps, stride = LONGER.get(tag, (args.steps, 1))
+            subprocess.run(me + ["--steps", str(steps), "--stride", str(stride), "--variant", "window", tag, *map(str, v)],
+                           check=True)
     if args.only in (None, "decay"):
         for tag, *v in DECAY:
             subprocess.run(me + ["--steps", str(args.decay_steps), "--variant", "window", tag, *map(str, v)], check=True)
