@@ -38,9 +38,13 @@ WINDOWS = [("w0.5-nr2-a2", "healthy_3d", 0.5, 2, 2.0, 14.0, 36.0),
            ("w0.125-nr2-a4", "healthy_3d", 0.125, 2, 4.0, 19.0, 31.0),
            ("w0.125-nr2-a4-8cm", "healthy_3d", 0.125, 2, 4.0, 21.0, 29.0),
            ("w0.125-nr2-a2-8cm", "healthy_3d", 0.125, 2, 2.0, 21.0, 29.0),
-           ("w0.125-nr4-a4-8cm", "healthy_3d", 0.125, 4, 4.0, 21.0, 29.0)]
+           ("w0.125-nr4-a4-8cm", "healthy_3d", 0.125, 4, 4.0, 21.0, 29.0),
+           ("w0.125-nr4-a4-8cm-H0.1", "healthy_3d", 0.125, 4, 4.0, 21.0, 29.0),
+           ("w0.125-nr4-a4-8cm-chord", "healthy_3d", 0.125, 4, 4.0, 21.0, 29.0)]
 #: windows solved longer than --steps: (solves, stride in samples)
-LONGER = {"w0.125-nr4-a4-8cm": (12, 5)}
+LONGER = {"w0.125-nr4-a4-8cm": (12, 5), "w0.125-nr4-a4-8cm-H0.1": (12, 1), "w0.125-nr4-a4-8cm-chord": (12, 1)}
+#: the solvers' keywords of a window (both the section and the window; default: the scene's configuration)
+SOLVER_KW = {"w0.125-nr4-a4-8cm-chord": {"strategy": "chord"}}
 #: the patch's decay (St Venant): one long window with and without the stiff patch, read every 0.25 cm along z
 DECAY = [("d-healthy", "healthy_3d", 0.25, 2, 2.0, 12.0, 38.0), ("d-stiff", "stiff_patch", 0.25, 2, 2.0, 12.0, 38.0)]
 DECAY_Z = np.arange(12.25, 37.8, 0.25)
@@ -116,17 +120,21 @@ def run_window(tag: str, scene_name: str, mesh_size: float, n_r: int, aspect: fl
     scene = scenes.load(scene_name)
     decay = tag.startswith("d-")
     sw = SectionWindow(scene.mechanics_params(), scene.patch_spec(), window=(z_a, z_b),
-                       sensor_z=DECAY_Z if decay else sensor_z(50.0), mesh_size=mesh_size, n_r=n_r, aspect=aspect)
+                       sensor_z=DECAY_Z if decay else sensor_z(50.0), mesh_size=mesh_size, n_r=n_r, aspect=aspect,
+                       **SOLVER_KW.get(tag, {}))
     first, stride = int(round(T_ERR / DT_SAMPLE)), DECAY_STRIDE if decay else stride
     ks = list(range(first, first + stride * steps, stride))
-    rows, times = [], []
+    rows, times, lus, its = [], [], [], []
     for k in ks:
         t0 = time.perf_counter()
-        sw.solve(lambda z, k=k: np.interp(z, w["z"], w["u_s"][k]))
+        _, report = sw.solve(lambda z, k=k: np.interp(z, w["z"], w["u_s"][k]))
         times.append(time.perf_counter() - t0)
+        lus.append(report.factorizations)
+        its.append(report.iterations)
         m = sw.measure()
         rows.append([m["sigma_c"], m["r_inner"], m["r_outer"]])
     _save(tag, rows, times, ks, inside=sw.inside, dofs=sw.window.model.V_u.dofmap.index_map.size_global * 3,
+          factorizations=np.array(lus), iterations=np.array(its),
           cells=sw.geometry.mesh.topology.index_map(3).size_global)
 
 

@@ -112,7 +112,19 @@ def test_the_key_chooses_the_ep_mesh_and_the_unsupported_paths_refuse_it():
         scenes.load("healthy_3d", {"ep": {"mesh_preset": "finest"}})
 
 
-def test_the_fmi_master_runs_colonep_on_its_own_mesh_as_the_direct_loop_does(tmp_path):
+@pytest.fixture(scope="module")
+def finer_ep_run(tmp_path_factory):
+    """healthy_3d on quick with the EP on the default preset's mesh, 2 steps, the in-process loop: (scene, its
+    output folder, its summary); shared by the two tests below."""
+    from colontwin.coupling import run_scene
+
+    scene = scenes.load("healthy_3d", {"run": {"t_end": 0.8, "H": 0.4, "warmup": 16.0},
+                                    "mechanics": {"element": "P1P1"}, "ep": {"mesh_preset": "default"}})
+    out = tmp_path_factory.mktemp("finer_ep") / "direct"
+    return scene, out, run_scene(scene, out, "quick", driver="direct", progress=False)
+
+
+def test_the_fmi_master_runs_colonep_on_its_own_mesh_as_the_direct_loop_does(tmp_path, finer_ep_run):
     """ColonEP built with ep_colon.msh (the default preset) exchanging at the quick mesh's nodes: the FMI master
     writes what the in-process loop writes."""
     import zipfile
@@ -121,33 +133,27 @@ def test_the_fmi_master_runs_colonep_on_its_own_mesh_as_the_direct_loop_does(tmp
     from colontwin.paths import repo_fmus_dir
     from colontwin.twin.specs import ensure_fmus
 
-    scene = scenes.load("healthy_3d", {"run": {"t_end": 0.8, "H": 0.4, "warmup": 16.0},
-                                    "mechanics": {"element": "P1P1"}, "ep": {"mesh_preset": "default"}})
+    scene, direct, s_d = finer_ep_run
     fmus = ensure_fmus(scenes.resolve_plan(scene, "quick"), scene, tmp_path / "fmus", repo_fmus_dir())
     assert "resources/ep_colon.msh" in zipfile.ZipFile(fmus["ColonEP"]).namelist()
     assert "resources/ep_colon.msh" not in zipfile.ZipFile(fmus["ColonMechanics"]).namelist()
     s_m = run_scene(scene, tmp_path / "master", "quick", fmus=fmus, progress=False)
-    s_d = run_scene(scene, tmp_path / "direct", "quick", driver="direct", progress=False)
     assert s_m["status"] == s_d["status"] == "completed" and s_m["ep_preset"] == "default"
     for name in ("hrm_lame.csv", "hrm.csv"):
-        m, d = (np.loadtxt(tmp_path / k / name, delimiter=",", skiprows=1, ndmin=2) for k in ("master", "direct"))
+        m, d = (np.loadtxt(k / name, delimiter=",", skiprows=1, ndmin=2) for k in (tmp_path / "master", direct))
         assert m.shape == d.shape == (2, 37) and np.abs(m - d).max() <= 1e-9 * max(1.0, np.abs(d).max())
 
 
-def test_coupled_run_with_the_ep_on_a_finer_mesh(tmp_path):
-    from colontwin.coupling import run_scene
+def test_coupled_run_with_the_ep_on_a_finer_mesh(finer_ep_run):
     from colontwin.coupling.scene import inprocess_components
     from colontwin.twin.transfer import TransferredEP
 
-    overrides = {"run": {"t_end": 0.8, "H": 0.4, "warmup": 16.0}, "mechanics": {"element": "P1P1"},
-                 "ep": {"mesh_preset": "default"}}
-    scene = scenes.load("healthy_3d", overrides)
-    summary = run_scene(scene, tmp_path / "run", "quick", driver="direct", progress=False)
+    scene, out, summary = finer_ep_run
     assert summary["status"] == "completed" and summary["rows"] == 2
     assert summary["ep_preset"] == "default" and summary["preset"] == "quick"
     assert summary["steps"]["mechanics_solves"] == 2
-    assert json.loads((tmp_path / "run" / "summary.json").read_text())["ep_preset"] == "default"
-    p = np.loadtxt(tmp_path / "run" / "hrm_lame.csv", delimiter=",", skiprows=1, ndmin=2)[:, 1:]
+    assert json.loads((out / "summary.json").read_text())["ep_preset"] == "default"
+    p = np.loadtxt(out / "hrm_lame.csv", delimiter=",", skiprows=1, ndmin=2)[:, 1:]
     assert np.all(np.isfinite(p)) and np.abs(p).max() > 1e-3  # an active wave loads the sensors
 
     steppers, geo = inprocess_components(scenes.resolve_plan(scene, "quick"), scene)

@@ -22,7 +22,7 @@ def _window(aspect: float, **kw):
 
     scene = scenes.load("healthy_3d")
     return SectionWindow(scene.mechanics_params(), None, window=WINDOW, sensor_z=SENSORS, length=LENGTH,
-                         mesh_size=0.5, n_r=4, aspect=aspect, section_cells=16, **kw)
+                         mesh_size=0.5, n_r=4, aspect=aspect, section_cells=8, **kw)
 
 
 @pytest.fixture(scope="module")
