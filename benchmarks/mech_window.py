@@ -226,8 +226,10 @@ def report() -> None:
         twin = OUT / f"s{n_r}-400.npz"  # the section at the window's n_r and axial size
         same = errors(ref, np.load(twin), like=run)["lame"] if twin.exists() else np.nan
         results[tag] = {**e, "solve_s": warm, "dofs": int(run["dofs"]), "section_same_lame": same}
+        spacing = DT_SAMPLE * LONGER.get(tag, (0, 1))[1]
+        how = f"{SOLVER_KW.get(tag, {}).get('strategy', 'krylov')} re-solves {spacing:g} s apart"
         lines.append(f"| window [{z_a:g}, {z_b:g}] cm + section n_r = 4 | layered P2 tetrahedra, {ms:g} cm along z, "
-                     f"{aspect * ms:g} cm around, n_r = {n_r} ({int(run['cells'])} cells) | {int(run['dofs'])} "
+                     f"{aspect * ms:g} cm around, n_r = {n_r} ({int(run['cells'])} cells); {how} | {int(run['dofs'])} "
                      f"| {e['samples']} x {e['sensors']} | {warm:.1f} (first {run['times'][0]:.0f}) "
                      f"| {float(run['rss_gb']):.2f} | {100 * e['lame']:.2f} % | {100 * e['lame_peak']:.2f} % "
                      f"| {e['r_inner']:.1e} | {100 * same:.2f} % |")
@@ -267,9 +269,12 @@ READING = """**Reading the table.**
   to the window's ends, where the patch-free section's ends force it to zero. That is a change of the whole tube's
   radius that the one-way window cannot carry: the section outside does not see the patch (a two-way window, the
   window's end tractions fed back to the section, would).
-* *Cost:* a warm solve of the 8 cm window at 0.125 cm, n_r = 4, is 14-17 s here (0.26 M dofs, 6.1 GB; the first,
-  with the factorisation's analysis, 3 min). 60 s of a scene at H = 0.05 s is 1200 solves, ~5 h: the 30-minute
-  target of issue 20 is missed by ~10x on this lever alone.
+* *Cost:* a warm solve of the 8 cm window at 0.125 cm, n_r = 4, is 15-21 s here (0.26 M dofs, 6.1 GB; the first,
+  with four factorisations, 3 min). On consecutive solves 0.1 s apart the default re-solve ('krylov': Newton's
+  Jacobian assembled, GMRES on the first solve's LU) never re-factorises in 11 solves (3-4 Newton iterations
+  each); 'chord' (the lagged LU as the Jacobian) re-factorises on every solve (its residual contracts by less than
+  0.5) and takes 44-54 s: dropped for the window. Both read the same (5.66 %). 60 s of a scene at H = 0.05 s is
+  1200 solves, ~5-6 h: the 30-minute target of issue 20 is missed by ~10x on this lever alone.
 """
 
 
