@@ -5,13 +5,14 @@ import json
 
 import numpy as np
 import pytest
+from conftest import QUICK_HEALTHY_3D  # noqa: E402
 
 from colontwin import scenes
 from colontwin.coupling import CouplingError, run_scene
 
 # A short, cheap but active run: 16 s of EP-only warm-up so a slow wave is under way, then 3 coupled steps on the
 # quick mesh with the P1/P1 element (the P2/P1 default costs ~10x more per solve; the coupling is the same).
-OVERRIDES = {"run": {"t_end": 1.2, "warmup": 16.0}, "mechanics": {"element": "P1P1"}}
+OVERRIDES = QUICK_HEALTHY_3D  # the shared in-process run (conftest.py) is this scene's
 
 
 @pytest.fixture(scope="module")
@@ -28,17 +29,17 @@ def _read(path):
     return data[:, 0], data[:, 1:]
 
 
-def test_master_matches_direct_loop(fmus, tmp_path):
+def test_master_matches_direct_loop(fmus, tmp_path, quick_healthy_3d_direct):
+    direct, s_direct = quick_healthy_3d_direct
     scene = scenes.load("healthy_3d", OVERRIDES)
-    s_direct = run_scene(scene, tmp_path / "direct", driver="direct", progress=False)
     s_master = run_scene(scene, tmp_path / "master", fmus=fmus, progress=False, fields=True)
-    t_d, p_d = _read(tmp_path / "direct" / "hrm.csv")
+    t_d, p_d = _read(direct / "hrm.csv")
     t_m, p_m = _read(tmp_path / "master" / "hrm.csv")
     assert np.allclose(t_d, [0.4, 0.8, 1.2]) and np.allclose(t_m, t_d)
     assert s_direct["steps"]["mechanics_solves"] == 3, "the warm-up must leave an active wave"
     assert np.abs(p_d).max() > 1e-3, "active contraction must load the sensors"
     assert np.max(np.abs(p_m - p_d)) <= 1e-9 * max(1.0, np.abs(p_d).max())
-    _, lame_d = _read(tmp_path / "direct" / "hrm_lame.csv")  # the catalogue's scenes have a lumen: both readings
+    _, lame_d = _read(direct / "hrm_lame.csv")  # the catalogue's scenes have a lumen: both readings
     _, lame_m = _read(tmp_path / "master" / "hrm_lame.csv")
     assert np.max(np.abs(lame_m - lame_d)) <= 1e-9 * max(1.0, np.abs(lame_d).max())
     for s in (s_direct, s_master):

@@ -16,11 +16,12 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent / "fmus"))
+from conftest import QUICK_HEALTHY_3D  # noqa: E402
 from toy import run_host  # noqa: E402
 
 from colontwin import scenes  # noqa: E402
 
-OVERRIDES = {"run": {"t_end": 1.2, "warmup": 16.0}, "mechanics": {"element": "P1P1"}}
+OVERRIDES = QUICK_HEALTHY_3D  # the shared in-process run (conftest.py) is this scene's
 
 
 def _csv(path, skip=1):
@@ -28,12 +29,9 @@ def _csv(path, skip=1):
 
 
 @pytest.fixture(scope="module")
-def run(tmp_path_factory):
-    from colontwin.coupling import run_scene
-
-    out = tmp_path_factory.mktemp("lumen_run")
-    summary = run_scene(scenes.load("healthy_3d", OVERRIDES), out, driver="direct", progress=False)
-    return out, summary
+def run(quick_healthy_3d_direct):
+    """The in-process run of OVERRIDES (shared with tests/test_coupled.py: conftest.py)."""
+    return quick_healthy_3d_direct
 
 
 def test_catheter_map_is_the_lubrication_pressure_of_the_recorded_wall(run):
