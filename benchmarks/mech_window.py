@@ -9,6 +9,9 @@ The wave: the axial EP of the healthy scene (6400 cells, dt = 0.0125 s, after th
 Reference: the section at n_r = 16, n_z = 1600. Errors: the Lame reading at the sensors, relative L2 over sensors x
 samples at t >= 2 s (the window: over its inside sensors and its samples, against the reference there). Each
 variant runs in its own process (its peak memory is its own). Results: benchmarks/window_outputs/results.json.
+The errors are the mechanics discretisation's alone: the EP, H and the lumen are not varied (the wave is a fixed
+input), and the reference shares the variants' Newton tolerances (their effect: 0.00 %, docs/benchmarks.md, the
+healthy reference's provenance). The largest error left in the window is its layers through the wall (n_r).
 """
 
 from __future__ import annotations

@@ -13,6 +13,7 @@ What the window misses is the patch's effect on the tube outside it; it is small
 the patch's decay length, which :func:`colontwin.mechanics.window` users measure by growing the window
 (benchmarks/mech_window.py). The readings: the rings inside the window read the 3-D wall, the others the section.
 
+Serial only: the transfers between the two solvers act on whole arrays (a ValueError on more than one rank).
 Units: cm, kPa; z is the tube's axial coordinate (the window's mesh is local, z - z_a).
 """
 
@@ -46,6 +47,8 @@ class SectionWindow:
                  cache_dir=None, **solver_kw):
         from dataclasses import replace
 
+        from mpi4py import MPI
+
         from colontwin.geometry import TAGS
         from colontwin.geometry_layered import build_layered
         from colontwin.manometry.sensors import AxisymmetricSensors, RingSensors
@@ -53,6 +56,8 @@ class SectionWindow:
         from colontwin.mechanics.solver import MechanicsSolver
         from colontwin.transfer import SectionRevolve
 
+        if MPI.COMM_WORLD.size > 1:
+            raise ValueError("SectionWindow is serial: run it on one rank")
         z_a, z_b = (float(v) for v in window)
         if not 0.0 < z_a < z_b < float(length):
             raise ValueError(f"the window must lie inside the tube, 0 < z_a < z_b < {length}, got {window}")
