@@ -28,16 +28,18 @@ def _window(aspect: float, **kw):
 @pytest.fixture(scope="module")
 def readings():
     """The uniform contraction u_s = 0.8 solved at two circumferential sizes (1.0 and 0.5 cm; 0.5 cm along z): the window's
-    readings, the section's, and the end faces' largest mismatch against the section (cm)."""
+    readings, the section's, and the end faces' largest mismatch against the section (cm). The finer one gives the
+    window its u_s as a field of the 3-D points (``u_s_of_x``, what a 3-D EP around a patch passes)."""
     out = {}
     for aspect in (2.0, 1.0):
         sw = _window(aspect)
-        sw.solve(lambda z: np.full_like(z, U_S))
+        points = {"u_s_of_x": lambda x: np.full(len(x), U_S)} if aspect == 1.0 else {}
+        sw.solve(lambda z: np.full_like(z, U_S), **points)
         m = sw.measure()
         sec = sw.section_sensors.measure()
         u = sw.window.model.u.x.array.reshape(-1, 3)[sw._end_dofs]
         mismatch = float(np.abs(u - sw._revolve_ends(sw.section.model.u)).max())
-        out[aspect] = (m, sec, mismatch)
+        out[aspect] = (m, sec, mismatch, (sw.x_window[:, 2].min(), sw.x_window[:, 2].max()))
         sw.close()
     return out
 
@@ -47,8 +49,9 @@ def _lame(m):
 
 
 def test_ends_carry_the_section_and_outside_sensors_read_it(readings):
-    m, sec, mismatch = readings[1.0]
+    m, sec, mismatch, z_range = readings[1.0]
     assert mismatch < 1e-12
+    assert np.allclose(z_range, WINDOW, atol=1e-12)  # u_s_of_x's points are in the tube's coordinates
     assert list(m["inside"]) == [False, True, True, True, False]
     out = ~m["inside"]
     for k in ("sigma_c", "r_inner", "r_outer"):
@@ -57,13 +60,13 @@ def test_ends_carry_the_section_and_outside_sensors_read_it(readings):
 
 def test_lame_converges_to_the_section_in_the_circumferential_size(readings):
     err = {}
-    for aspect, (m, sec, _) in readings.items():
+    for aspect, (m, sec, *_) in readings.items():
         p, p_sec = _lame(m)[m["inside"]], _lame(sec)[m["inside"]]
         err[aspect] = np.linalg.norm(p - p_sec) / np.linalg.norm(p_sec)
     order = np.log2(err[2.0] / err[1.0])
     assert order > 1.5, err
     assert err[1.0] < 0.005, err
-    m, sec, _ = readings[1.0]
+    m, sec, *_ = readings[1.0]
     assert np.abs(m["r_inner"] - np.asarray(sec["r_inner"]))[m["inside"]].max() < 1e-3
 
 

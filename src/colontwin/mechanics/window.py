@@ -6,8 +6,9 @@ the wall decays with the distance from it. So the tube is solved twice per evalu
 1. the whole tube as the axisymmetric (r, z) section (:class:`colontwin.mechanics.axisymmetric.AxisymmetricSolver`,
    no patch): cheap, and it resolves the axial features of the hoop stress (0.125 cm cells at n_r = 4);
 2. the window z_a <= z <= z_b around the patch in 3-D (a layered wall, :func:`colontwin.geometry_layered.build_layered`
-   on a tube of length z_b - z_a, the patch in its middle), with the section's displacement prescribed on both end
-   faces (revolved to their angle, :class:`colontwin.transfer.SectionRevolve`): one-way, section -> window.
+   on a tube of length z_b - z_a, the patch in its middle: Q2/Q1 hexahedra or P2/P1 tetrahedra), with the section's
+   displacement prescribed on both end faces (revolved to their angle, :class:`colontwin.transfer.SectionRevolve`):
+   one-way, section -> window.
 
 What the window misses is the patch's effect on the tube outside it; it is small when the window is longer than
 the patch's decay length, which :func:`colontwin.mechanics.window` users measure by growing the window
@@ -36,14 +37,14 @@ class SectionWindow:
     drops the patch); ``patch``: the :class:`colontwin.geometry.PatchSpec` on the tube (its ``center_z`` in tube
     coordinates, inside the window); ``sensor_z``: the readings' axial positions (cm); ``mesh_size``, ``n_r``,
     ``aspect``, ``patch_mesh_size`` (default ``mesh_size``: no extra refinement at the patch): the window's layered
-    mesh (``colontwin.geometry_layered.build_layered``, tetrahedra);
+    mesh (``colontwin.geometry_layered.build_layered``; ``cell``: 'hexahedron' or 'tetrahedron');
     ``section_cells``: the section's cells through the wall (square cells along z). ``solver_kw`` goes to both
     solvers (``solver``, ``quadrature_degree``, ...)."""
 
     def __init__(self, params: Mapping, patch, *, window: tuple[float, float], sensor_z: np.ndarray,
                  length: float = 50.0, inner_radius: float = 2.5, wall_thickness: float = 0.5,
                  mesh_size: float = 0.125, n_r: int = 4, aspect: float = 4.0, patch_mesh_size: float | None = None,
-                 section_cells: int = 4,
+                 section_cells: int = 4, cell: str = "tetrahedron",
                  cache_dir=None, **solver_kw):
         from dataclasses import replace
 
@@ -71,7 +72,7 @@ class SectionWindow:
         local = None if patch is None else replace(patch, center_z=patch.center_z - z_a)
         self.geometry = build_layered(length=z_b - z_a, inner_radius=ri, wall_thickness=float(wall_thickness),
                                       mesh_size=float(mesh_size), patch=local, n_r=int(n_r), aspect=float(aspect),
-                                      cell="tetrahedron", cache_dir=cache_dir,
+                                      cell=cell, cache_dir=cache_dir,
                                       patch_mesh_size=float(mesh_size if patch_mesh_size is None else patch_mesh_size))
         self._g = None  # the end faces' prescribed displacement (a Function on the window's V_u)
 
@@ -105,16 +106,19 @@ class SectionWindow:
         self._sec_u = self.section.model.u.x.array.copy()
         self._sec_p = self.section.model.p.x.array.copy()
         self.z_section = self.section.nodes()[:, 1]
-        self.z_window = self.window.model.V_us.tabulate_dof_coordinates()[:, 2] + z_a
+        self.x_window = self.window.model.V_us.tabulate_dof_coordinates() + offset  # tube coordinates (cm)
+        self.z_window = self.x_window[:, 2]
         z = np.asarray(sensor_z, dtype=float)
         self.sensor_z = z
         self.inside = (z > z_a) & (z < z_b)
         self.section_sensors = AxisymmetricSensors(self.section, z)
         self.window_sensors = RingSensors(self.window, z[self.inside] - z_a, ri, ro)
 
-    def solve(self, u_s_of_z) -> tuple:
+    def solve(self, u_s_of_z, u_s_of_x=None) -> tuple:
         """Both solves for the SMC potential ``u_s_of_z`` (a callable of z in cm, vectorised; dimensionless):
-        the section, then the window with the section's displacement on its ends. Returns both SolveReports."""
+        the section, then the window with the section's displacement on its ends. ``u_s_of_x`` (a callable of
+        (n, 3) points in tube coordinates, cm): the window's own u_s where it is not axisymmetric (a 3-D EP
+        around a patch); default ``u_s_of_z`` at the points' z. Returns both SolveReports."""
         first = self.section.solve(u_s_of_z(self.z_section))
         sec, win = self.section.model, self.window.model
         self._du.x.array[:] = sec.u.x.array - self._sec_u
@@ -127,7 +131,7 @@ class SectionWindow:
         arr = self._g.x.array.reshape(-1, self._bs)
         arr[self._end_dofs] = values
         self._g.x.scatter_forward()
-        second = self.window.solve(u_s_of_z(self.z_window))
+        second = self.window.solve(u_s_of_z(self.z_window) if u_s_of_x is None else u_s_of_x(self.x_window))
         return first, second
 
     def measure(self) -> dict:
