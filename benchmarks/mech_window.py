@@ -34,7 +34,8 @@ T_WAVE, DT_SAMPLE, T_ERR = 12.0, 0.1, 2.0
 #: (tag, n_r, n_z, u_s degree): the section's cells through the wall and along z (0.5 cm / n_z * 100), u_s's space
 SECTIONS = [("ref", 16, 1600, 1), ("s8-1600", 8, 1600, 1), ("s8-800", 8, 800, 1), ("s4-400", 4, 400, 1),
             ("s4-200", 4, 200, 1), ("s4-100", 4, 100, 1), ("s4-100-p2", 4, 100, 2), ("s4-100-p3", 4, 100, 3),
-            ("s4-200-p2", 4, 200, 2), ("s2-400", 2, 400, 1), ("s2-200-p2", 2, 200, 2), ("s2-100-p2", 2, 100, 2)]
+            ("s4-200-p2", 4, 200, 2), ("s2-400", 2, 400, 1), ("s2-200-p2", 2, 200, 2), ("s2-100-p2", 2, 100, 2),
+            ("s6-400", 6, 400, 1), ("s8-400", 8, 400, 1)]
 #: (tag, scene, axial mesh size cm, n_r, aspect, window z_a, z_b cm): the 3-D window on the healthy tube (patch
 #: meshed, its material the host's), read at the 36 sensors
 WINDOWS = [("w0.5-nr2-a2", "healthy_3d", 0.5, 2, 2.0, 14.0, 36.0),
@@ -43,9 +44,15 @@ WINDOWS = [("w0.5-nr2-a2", "healthy_3d", 0.5, 2, 2.0, 14.0, 36.0),
            ("w0.125-nr2-a2-8cm", "healthy_3d", 0.125, 2, 2.0, 21.0, 29.0),
            ("w0.125-nr4-a4-8cm", "healthy_3d", 0.125, 4, 4.0, 21.0, 29.0),
            ("w0.125-nr4-a4-8cm-H0.1", "healthy_3d", 0.125, 4, 4.0, 21.0, 29.0),
-           ("w0.125-nr4-a4-8cm-chord", "healthy_3d", 0.125, 4, 4.0, 21.0, 29.0)]
+           ("w0.125-nr4-a4-8cm-chord", "healthy_3d", 0.125, 4, 4.0, 21.0, 29.0),
+           ("h0.125-nr2-a4-8cm", "healthy_3d", 0.125, 2, 4.0, 21.0, 29.0),
+           ("w0.125-nr6-a8-8cm", "healthy_3d", 0.125, 6, 8.0, 21.0, 29.0),
+           ("w0.125-nr8-a8-8cm", "healthy_3d", 0.125, 8, 8.0, 21.0, 29.0)]
+#: the windows' cells (default: P2/P1 tetrahedra, three per extruded prism)
+CELLS = {"h0.125-nr2-a4-8cm": "hexahedron"}
 #: windows solved longer than --steps: (solves, stride in samples)
-LONGER = {"w0.125-nr4-a4-8cm": (12, 5), "w0.125-nr4-a4-8cm-H0.1": (12, 1), "w0.125-nr4-a4-8cm-chord": (12, 1)}
+LONGER = {"w0.125-nr4-a4-8cm": (12, 5), "w0.125-nr6-a8-8cm": (12, 5), "w0.125-nr8-a8-8cm": (12, 5),
+          "w0.125-nr4-a4-8cm-H0.1": (12, 1), "w0.125-nr4-a4-8cm-chord": (12, 1)}
 #: the solvers' keywords of a window (both the section and the window; default: the scene's configuration)
 SOLVER_KW = {"w0.125-nr4-a4-8cm-chord": {"strategy": "chord"}}
 #: the patch's decay (St Venant): one long window with and without the stiff patch, read every 0.25 cm along z
@@ -124,7 +131,7 @@ def run_window(tag: str, scene_name: str, mesh_size: float, n_r: int, aspect: fl
     decay = tag.startswith("d-")
     sw = SectionWindow(scene.mechanics_params(), scene.patch_spec(), window=(z_a, z_b),
                        sensor_z=DECAY_Z if decay else sensor_z(50.0), mesh_size=mesh_size, n_r=n_r, aspect=aspect,
-                       **SOLVER_KW.get(tag, {}))
+                       cell=CELLS.get(tag, "tetrahedron"), **SOLVER_KW.get(tag, {}))
     first, stride = int(round(T_ERR / DT_SAMPLE)), DECAY_STRIDE if decay else stride
     ks = list(range(first, first + stride * steps, stride))
     rows, times, lus, its = [], [], [], []
@@ -231,7 +238,8 @@ def report() -> None:
         results[tag] = {**e, "solve_s": warm, "dofs": int(run["dofs"]), "section_same_lame": same}
         spacing = DT_SAMPLE * LONGER.get(tag, (0, 1))[1]
         how = f"{SOLVER_KW.get(tag, {}).get('strategy', 'krylov')} re-solves {spacing:g} s apart"
-        lines.append(f"| window [{z_a:g}, {z_b:g}] cm + section n_r = 4 | layered P2 tetrahedra, {ms:g} cm along z, "
+        element = "Q2 hexahedra" if CELLS.get(tag) == "hexahedron" else "P2 tetrahedra"
+        lines.append(f"| window [{z_a:g}, {z_b:g}] cm + section n_r = 4 | layered {element}, {ms:g} cm along z, "
                      f"{aspect * ms:g} cm around, n_r = {n_r} ({int(run['cells'])} cells); {how} | {int(run['dofs'])} "
                      f"| {e['samples']} x {e['sensors']} | {warm:.1f} (first {run['times'][0]:.0f}) "
                      f"| {float(run['rss_gb']):.2f} | {100 * e['lame']:.2f} % | {100 * e['lame_peak']:.2f} % "
@@ -261,10 +269,14 @@ READING = """**Reading the table.**
   section n_r = 4's own error over the tube 8.6e-4 cm). Its Lame reading is set by the layers through the wall:
   at two layers it is 12-13 % off whether the cells are 0.5 or 0.25 cm around (the section at two layers: 3.5-3.7 %
   at the same sensors and samples; tetrahedra split from prisms resolve the through-wall stress less well than the
-  section's cells), at four layers 6.2 % over 12 samples across 5.5 s (the section at four layers there: 4.5 %;
-  3.6 % over the first three samples). So the window at 0.125 cm, 0.5 cm around and n_r = 4 is within 1.7 points
-  of the section at the same resolution, and 6.2 % off the converged one: issue 20's 5 % is missed by 1.2 points.
-  The next levers (n_r = 8, or 0.0625 cm along z) double or quadruple its 0.26 M dofs: past this machine's LU.
+  section's cells), at four layers 6.2 % over 12 samples across 5.5 s (the section at four layers there: 4.5 %),
+  at six layers 3.76 % and at eight 3.46 % (both 1 cm around: the cells around the tube matter less than the
+  layers). So the window at 0.125 cm along z, 1 cm around and n_r = 6 meets issue 20's 5 % on the healthy tube
+  (Lame peak 5.6 %), at 0.19 M dofs, 4.9 GB and ~23 s a warm solve; n_r = 8 gains 0.3 points for 1.6x the time.
+  What is left is the axial size (the section at 0.125 cm along z is 3.9-4.5 % off at n_r = 4 and 0.8 % at
+  0.0625 cm, n_r = 8): the next lever, 0.0625 cm along z, doubles the dofs again.
+* *Hexahedra* (Q2/Q1 from the recombined extrusion, n_r = 2, 0.5 cm around): 13.4 % off in Lame against 12.3 % for
+  the tetrahedra of the same layers, at 26.8 s a warm solve against 8.3 s (2.6 GB): dropped.
 * *The decay* (the figure): the stiff patch's effect on the hoop stress and the Lame reading falls to 5 % of its
   peak within 0.75 cm of the patch's axial edge and to 1 % within 2.0-2.5 cm: St Venant's decay, a window of the
   patch's length plus 2.5 cm on each side (11 cm for r_max = 3) holds the stress reading to 1 %. Its effect on
@@ -287,6 +299,7 @@ def main(argv=None) -> None:
     ap.add_argument("--steps", type=int, default=3, help="window solves (from t = 2 s, every 0.1 s)")
     ap.add_argument("--stride", type=int, default=1, help="the window solves' spacing in samples of 0.1 s")
     ap.add_argument("--decay-steps", type=int, default=6, help="the decay windows' solves (from t = 2 s, every 1 s)")
+    ap.add_argument("--tags", nargs="+", help="run only these variants (tags of SECTIONS, WINDOWS, DECAY)")
     ap.add_argument("--variant", nargs="+", help=argparse.SUPPRESS)  # one variant, in its own process
     args = ap.parse_args(argv)
     if args.variant:
@@ -302,14 +315,20 @@ def main(argv=None) -> None:
         record()
     if args.only in (None, "sections"):
         for tag, *v in SECTIONS:
+            if args.tags and tag not in args.tags:
+                continue
             subprocess.run(me + ["--variant", "section", tag, *map(str, v)], check=True)
     if args.only in (None, "windows"):
         for tag, *v in WINDOWS:
+            if args.tags and tag not in args.tags:
+                continue
             steps, stride = LONGER.get(tag, (args.steps, 1))
             subprocess.run(me + ["--steps", str(steps), "--stride", str(stride), "--variant", "window", tag, *map(str, v)],
                            check=True)
     if args.only in (None, "decay"):
         for tag, *v in DECAY:
+            if args.tags and tag not in args.tags:
+                continue
             subprocess.run(me + ["--steps", str(args.decay_steps), "--variant", "window", tag, *map(str, v)], check=True)
     if args.only in (None, "report"):
         report()

@@ -1,0 +1,250 @@
+"""The paper's mechanical patch scenes (stiff and soft, r_max 3 and 2 cm) on the 3-D window, driven by the healthy
+tube's real slow wave, at two window levels: the patch's effect and its self-convergence (issue 20).
+
+    python benchmarks/patch_window.py                 # run every scene x level (its own process each), report
+    python benchmarks/patch_window.py --only report   # the doc part from the stored outputs
+
+Why the slow wave of the healthy tube: these four patches are cellularized (the patch's D and reaction are the
+host's), so the EP does not see them and is axisymmetric, exactly the axial EP's wave (colontwin.twin.axial); only
+the mechanics sees the patch. The wave: benchmarks/mech_window.py's record (the axial EP of the healthy scene, 6400
+cells, dt = 0.0125 s, after the 550 s warm-up), one period, u_s(z) every 0.5 s for t = 2 .. 12 s. Each scene runs
+twice per level: with its patch and with the patch disabled on the same mesh (its healthy twin), so the effect
+(patch - healthy) carries no mesh difference. One-way (no lumen load), krylov re-solves. The window: the patch's
+axial extent plus 2.5 cm on each side (the stress effect's 1 % decay length, docs/benchmarks/mechanics_window.md).
+
+Readings, each also at the coarser level: the Lame reading at the 36 sensors (the window's rings inside it, the
+section outside); the mechanics' hydrostatic pressure p (the paper's Figs 6 and 8, kPa) and the displacement |u|
+(cm) at the patch's centre, half-way through the patch (r_i + h / 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+OUT = HERE / "patch_outputs"
+sys.path.insert(0, str(HERE))
+from mech_window import DT_SAMPLE, WAVE  # noqa: E402  (the recorded wave)
+
+#: the mechanical patch scenes (the EP does not see them) and what the paper states for each (Figs 6, 8)
+SCENES = {"stiff_patch": "p: ~5 -> > 7 kPa over the patch", "stiff_patch_r2": "p: ~5 -> > 7 kPa over the patch",
+          "soft_patch": "p: ~5 -> < 3 kPa over the patch", "soft_patch_r2": "p: ~5 -> < 3 kPa over the patch"}
+#: window levels: SectionWindow's mesh keywords (P2/P1 tetrahedra, layered through the wall; the levers' measured
+#: order on the healthy tube, docs/benchmarks/mechanics_window.md: n_r first)
+LEVELS = {"coarse": {"mesh_size": 0.125, "n_r": 2, "aspect": 4.0, "cell": "tetrahedron"},
+          "fine": {"mesh_size": 0.125, "n_r": 4, "aspect": 4.0, "cell": "tetrahedron"},
+          "layers6": {"mesh_size": 0.125, "n_r": 6, "aspect": 8.0, "cell": "tetrahedron"}}
+MARGIN = 2.5  # cm past the patch's axial edge
+SAMPLES = list(range(20, 121, 5))  # wave rows: t = 2 .. 12 s every 0.5 s
+log = logging.getLogger("patch_window")
+
+
+def _name(scene: str, level: str, healthy: bool) -> str:
+    """A run's file stem; the healthy twin is shared by the scenes of one patch outline (r_max)."""
+    if not healthy:
+        return f"{scene}-{level}"
+    from colontwin import scenes
+
+    return f"healthy-r{scenes.load(scene).patch_spec().r_max:g}-{level}"
+
+
+def run(scene_name: str, level: str, healthy: bool) -> None:
+    import dolfinx_solver  # noqa: F401
+
+    from colontwin import scenes
+    from colontwin.lumen.grid import cell_centres
+    from colontwin.manometry import sensor_z
+    from colontwin.mechanics.window import SectionWindow
+    from colontwin.sampling import PointSampler
+
+    w = np.load(WAVE)
+    scene = scenes.load(scene_name, {"patch": {"patch_enabled": False}} if healthy else None)
+    patch = scene.patch_spec()
+    window = (patch.center_z - patch.r_max - MARGIN, patch.center_z + patch.r_max + MARGIN)
+    z_s, z_l = sensor_z(50.0), cell_centres(50.0, scene.lumen.as_dict()["n_profile"])
+    sw = SectionWindow(scene.mechanics_params(), patch, window=window, sensor_z=np.concatenate([z_s, z_l]),
+                       **LEVELS[level])
+    r = 2.5 + 0.5 * patch.thickness  # the window's mesh is local: z - z_a
+    a = np.radians(patch.center_angle)
+    probe = np.array([[r * np.cos(a), r * np.sin(a), patch.center_z - window[0]]])
+    p_at, u_at = PointSampler(sw.window.model.Q, probe), PointSampler(sw.window.model.V_u, probe)
+    rows, times, its = [], [], []
+    for k in SAMPLES:
+        t0 = time.perf_counter()
+        _, report = sw.solve(lambda z, k=k: np.interp(z, w["z"], w["u_s"][k]))
+        times.append(time.perf_counter() - t0)
+        its.append(report.iterations)
+        m = sw.measure()
+        rows.append(np.concatenate([m["sigma_c"], m["r_inner"], m["r_outer"],
+                                    p_at(sw.window.model.p).ravel(), [np.linalg.norm(u_at(sw.window.model.u))]]))
+        log.info("%s %s healthy=%s t = %.1f s: %.1f s", scene_name, level, healthy, k * DT_SAMPLE, times[-1])
+    rows = np.array(rows)
+    n, n_all = z_s.size, len(m["sigma_c"])
+    OUT.mkdir(exist_ok=True)
+    np.savez(OUT / f"{_name(scene_name, level, healthy)}.npz", sigma=rows[:, :n],
+             ri=rows[:, n_all:n_all + n], ro=rows[:, 2 * n_all:2 * n_all + n], r_profile=rows[:, n_all + n:2 * n_all],
+             p_centre=rows[:, 3 * n_all], u_centre=rows[:, 3 * n_all + 1],
+             t=DT_SAMPLE * np.array(SAMPLES), times=times, iterations=its, inside=m["inside"][:n],
+             dofs=sw.window.model.V_u.dofmap.index_map.size_global * 3,
+             cells=sw.geometry.mesh.topology.index_map(3).size_global,
+             rss_gb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6)
+    sw.close()
+
+
+def _load(scene: str, level: str, healthy: bool = False):
+    path = OUT / f"{_name(scene, level, healthy)}.npz"
+    return np.load(path) if path.exists() else None
+
+
+def _rel(a, b) -> float:
+    """||a - b|| / ||b||."""
+    return float(np.linalg.norm(np.asarray(a) - np.asarray(b)) / np.linalg.norm(b))
+
+
+def catheter(run, scene: str) -> np.ndarray:
+    """The one-way catheter reading (kPa, samples x 36 sensors) of a run's wall motion at the lumen stations: the
+    scene's lumen replayed from the first sample's radii (cubic in time, 8 sub-steps a sample, BDF2); the first
+    sample reads zero."""
+    from colontwin import scenes
+    from colontwin.lumen.replay import replay
+
+    t, r = run["t"], run["r_profile"]
+    out = replay(t[1:], r[1:], r[0], scenes.load(scene).lumen.as_dict(), t0=float(t[0]), refine=8,
+                 interpolation="cubic", time_scheme="bdf2")
+    return np.vstack([np.zeros((1, out["p_sensor"].shape[1])), out["p_sensor"]])
+
+
+def metrics(scene: str, level: str) -> dict | None:
+    from colontwin import scenes
+    from colontwin.manometry import sensor_z
+    from colontwin.manometry.lame import lame_pressure
+    from colontwin.manometry.patch_effect import patch_effect
+
+    run, ref = _load(scene, level), _load(scene, level, True)
+    if run is None or ref is None:
+        return None
+    patch = scenes.load(scene).patch_spec()
+    lame, lame_ref = (lame_pressure(x["sigma"], x["ri"], x["ro"]) for x in (run, ref))
+    eff = patch_effect(sensor_z(50.0), lame, lame_ref, patch.center_z, patch.r_max)
+    cath, cath_ref = catheter(run, scene), catheter(ref, scene)
+    eff_c = patch_effect(sensor_z(50.0), cath, cath_ref, patch.center_z, patch.r_max)
+    return {"lame": lame, "effect": lame - lame_ref, "peak_ratio": eff.peak_ratio, "gap_z": eff.z_gap_cm,
+            "gap_depth": eff.depth_kPa, "catheter": cath, "catheter_effect": cath - cath_ref,
+            "catheter_peak_ratio": eff_c.peak_ratio, "catheter_gap_depth": eff_c.depth_kPa, "lame_healthy": lame_ref,
+            "p_t": run["p_centre"], "p_t_healthy": ref["p_centre"], "t": run["t"], "p_centre": float(run["p_centre"].max()),
+            "p_centre_healthy": float(ref["p_centre"].max()), "u_centre": float(run["u_centre"].max()),
+            "u_centre_healthy": float(ref["u_centre"].max()), "dr_inner": run["ri"] - ref["ri"],
+            "solve_s": float(np.median(run["times"][1:])), "dofs": int(run["dofs"]), "cells": int(run["cells"]),
+            "rss_gb": float(run["rss_gb"])}
+
+
+def figure(ms: dict) -> str:
+    """docs/figures/patch_window.png: per scene at its finest level, the Lame amplitude per sensor against its
+    healthy twin's, and p at the patch centre over time; returns the figure's Markdown."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from report import figure_path
+
+    from colontwin.manometry import sensor_z
+    from colontwin.manometry.events import envelope
+
+    z = sensor_z(50.0)
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4))
+    for scene, m in ms.items():
+        line, = a.plot(z, envelope(m["lame"]), ".-", label=scene)
+        b.plot(m["t"], m["p_t"], "-", color=line.get_color(), label=scene)
+    any_m = next(iter(ms.values()))
+    a.plot(z, envelope(any_m["lame_healthy"]), "k--", label="healthy (r_max 3 mesh)")
+    b.plot(any_m["t"], any_m["p_t_healthy"], "k--", label="healthy")
+    a.set(xlim=(15, 35), xlabel="sensor z (cm)", ylabel="Lame reading: rise above baseline (kPa)",
+          title="the patch's imprint on the Lame reading")
+    b.set(xlabel="t (s)", ylabel="hydrostatic p at the patch centre (kPa)", title="p at the patch (paper Figs 6, 8)")
+    a.legend(fontsize=7)
+    b.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(figure_path("patch_window.png"), dpi=110)
+    return "![patch window](../figures/patch_window.png)"
+
+
+def report() -> None:
+    from report import machine, write_part
+
+    lines = ["| scene | level | window dofs | warm solve (s, median) | Lame peak ratio at the patch | Lame gap (kPa, at z cm) "
+             "| catheter peak ratio | p at the patch centre, peak (kPa): healthy -> patch | abs(u) there, peak (cm) "
+             "| the paper | against the next level: Lame map, patch effect, p peak, peak ratio |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    results, finest = {}, {}
+    for scene, paper in SCENES.items():
+        ms = {level: metrics(scene, level) for level in LEVELS}
+        ms = {k: v for k, v in ms.items() if v is not None}
+        order = list(ms)
+        for i, (level, m) in enumerate(ms.items()):
+            finest[scene] = m
+            conv = ""
+            if i + 1 < len(order):
+                nxt = ms[order[i + 1]]
+                conv = (f"vs {order[i + 1]}: {100 * _rel(m['lame'], nxt['lame']):.2f} %, "
+                        f"{100 * _rel(m['effect'], nxt['effect']):.1f} %, "
+                        f"{100 * abs(m['p_centre'] / nxt['p_centre'] - 1):.2f} %, {m['peak_ratio'] - nxt['peak_ratio']:+.3f}")
+            results[f"{scene}-{level}"] = {k: v for k, v in m.items() if not isinstance(v, np.ndarray)}
+            lines.append(f"| {scene} | {level} | {m['dofs']} | {m['solve_s']:.1f} | {m['peak_ratio']:.3f} "
+                         f"| {m['gap_depth']:.4f} at {m['gap_z']:.1f} | {m['catheter_peak_ratio']:.3f} "
+                         f"| {m['p_centre_healthy']:.3f} -> {m['p_centre']:.3f} "
+                         f"| {m['u_centre_healthy']:.4f} -> {m['u_centre']:.4f} | {paper} | {conv} |")
+    (OUT / "results.json").write_text(json.dumps(results, indent=1) + "\n")
+    levels = "; ".join(f"{k}: {v['mesh_size']:g} cm along z, {v['mesh_size'] * v['aspect']:g} cm around, n_r = "
+                       f"{v['n_r']}, {'Q2/Q1 hexahedra' if v['cell'] == 'hexahedron' else 'P2/P1 tetrahedra'}"
+                       for k, v in LEVELS.items())
+    text = f"""# The mechanical patch scenes on the 3-D window
+
+Generated by `benchmarks/patch_window.py` ({machine()}). {__doc__.split(chr(10) + chr(10))[2]}
+
+Levels: {levels}. The section outside: n_r = 4, 0.125 cm along z. Peak ratio: the largest rise above baseline at
+the sensors within the patch's axial extent over the healthy twin's (colontwin.manometry.patch_effect); gap: the
+largest drop of that amplitude within 2 r_max of the patch centre. The catheter: the one-way lumen replayed on each
+run's ring-mean inner radius (benchmarks' catheter replay, from the first sample). The self-convergence column: a
+level's relative L2 difference from the next level over the samples x 36 sensors (the Lame map, and the patch's
+effect on it), of the peak p at the patch centre, and the peak ratio's difference. Results:
+benchmarks/patch_outputs/results.json.
+
+{chr(10).join(lines)}
+
+{figure(finest) if finest else ""}
+"""
+    write_part("patch_window", text)
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split(chr(10))[0])
+    ap.add_argument("--only", choices=["runs", "report"], default=None)
+    ap.add_argument("--scenes", nargs="+", default=list(SCENES))
+    ap.add_argument("--levels", nargs="+", default=list(LEVELS))
+    ap.add_argument("--variant", nargs=3, help=argparse.SUPPRESS)  # scene level healthy: one run in its own process
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
+    if args.variant:
+        run(args.variant[0], args.variant[1], args.variant[2] == "1")
+        return
+    if args.only in (None, "runs"):
+        for level in args.levels:
+            for scene in args.scenes:
+                for healthy in ("1", "0"):
+                    if not (OUT / f"{_name(scene, level, healthy == '1')}.npz").exists():
+                        subprocess.run([sys.executable, __file__, "--variant", scene, level, healthy], check=True)
+    if args.only in (None, "report"):
+        report()
+
+
+if __name__ == "__main__":
+    main()
