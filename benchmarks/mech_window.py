@@ -273,8 +273,9 @@ READING = """**Reading the table.**
   at six layers 3.76 % and at eight 3.46 % (both 1 cm around: the cells around the tube matter less than the
   layers). So the window at 0.125 cm along z, 1 cm around and n_r = 6 meets issue 20's 5 % on the healthy tube
   (Lame peak 5.6 %), at 0.19 M dofs, 4.9 GB and ~23 s a warm solve; n_r = 8 gains 0.3 points for 1.6x the time.
-  What is left is the axial size (the section at 0.125 cm along z is 3.9-4.5 % off at n_r = 4 and 0.8 % at
-  0.0625 cm, n_r = 8): the next lever, 0.0625 cm along z, doubles the dofs again.
+  The window now matches the section at its own resolution (the section at 0.125 cm along z, at the same sensors
+  and samples: 3.90 % at n_r = 6, 3.65 % at n_r = 8), so what is left is the axial size: the section at n_r = 8
+  goes from 3.65 % (0.125 cm along z) to 0.8 % (0.0625 cm). That lever doubles the window's dofs again.
 * *Hexahedra* (Q2/Q1 from the recombined extrusion, n_r = 2, 0.5 cm around): 13.4 % off in Lame against 12.3 % for
   the tetrahedra of the same layers, at 26.8 s a warm solve against 8.3 s (2.6 GB): dropped.
 * *The decay* (the figure): the stiff patch's effect on the hoop stress and the Lame reading falls to 5 % of its

@@ -1,5 +1,5 @@
 """The paper's mechanical patch scenes (stiff and soft, r_max 3 and 2 cm) on the 3-D window, driven by the healthy
-tube's real slow wave, at two window levels: the patch's effect and its self-convergence (issue 20).
+tube's real slow wave, at window levels refined one lever at a time: the patch's effect and its self-convergence (issue 20).
 
     python benchmarks/patch_window.py                 # run every scene x level (its own process each), report
     python benchmarks/patch_window.py --only report   # the doc part from the stored outputs
@@ -42,9 +42,14 @@ SCENES = {"stiff_patch": "p: ~5 -> > 7 kPa over the patch", "stiff_patch_r2": "p
 #: order on the healthy tube, docs/benchmarks/mechanics_window.md: n_r first)
 LEVELS = {"coarse": {"mesh_size": 0.125, "n_r": 2, "aspect": 4.0, "cell": "tetrahedron"},
           "fine": {"mesh_size": 0.125, "n_r": 4, "aspect": 4.0, "cell": "tetrahedron"},
-          "layers6": {"mesh_size": 0.125, "n_r": 6, "aspect": 8.0, "cell": "tetrahedron"}}
+          "layers6": {"mesh_size": 0.125, "n_r": 6, "aspect": 8.0, "cell": "tetrahedron"},
+          "layers8": {"mesh_size": 0.125, "n_r": 8, "aspect": 8.0, "cell": "tetrahedron"},
+          "layers6-z": {"mesh_size": 0.0625, "n_r": 6, "aspect": 16.0, "cell": "tetrahedron"}}
+#: each level's refinements (one lever each): a level's row gives its difference from each
+REFINED = {"coarse": ["fine"], "fine": ["layers6"], "layers6": ["layers8", "layers6-z"]}
 MARGIN = 2.5  # cm past the patch's axial edge
 SAMPLES = list(range(20, 121, 5))  # wave rows: t = 2 .. 12 s every 0.5 s
+SECTION = "section-ref"  # the converged section's run (patch_outputs/section-ref.npz)
 log = logging.getLogger("patch_window")
 
 
@@ -100,6 +105,31 @@ def run(scene_name: str, level: str, healthy: bool) -> None:
     sw.close()
 
 
+def run_section() -> None:
+    """The healthy tube's converged (r, z) section (mech_window.py's reference: n_r = 16, 0.03 cm along z) at the
+    same samples: the Lame reading at the 36 sensors and r_inner at the patch scenes' lumen stations (the catheter)."""
+    import dolfinx_solver  # noqa: F401
+
+    from colontwin import scenes
+    from colontwin.lumen.grid import cell_centres
+    from colontwin.manometry import sensor_z
+    from colontwin.manometry.sensors import AxisymmetricSensors
+    from colontwin.mechanics.axisymmetric import AxisymmetricSolver
+
+    w, scene = np.load(WAVE), scenes.load("healthy")
+    z_s, z_l = sensor_z(50.0), cell_centres(50.0, scenes.load(next(iter(SCENES))).lumen.as_dict()["n_profile"])
+    mech = AxisymmetricSolver(scene.mechanics_params(), n_r=16, n_z=1600)
+    sensors, Z = AxisymmetricSensors(mech, np.concatenate([z_s, z_l])), mech.nodes()[:, 1]
+    rows = []
+    for k in SAMPLES:
+        mech.solve(np.interp(Z, w["z"], w["u_s"][k]))
+        ri, ro = sensors.radii()
+        rows.append(np.concatenate([sensors.sigma_c()[:z_s.size], ri, ro[:z_s.size]]))
+    rows, n = np.array(rows), z_s.size
+    np.savez(OUT / f"{SECTION}.npz", sigma=rows[:, :n], ri=rows[:, n:2 * n], r_profile=rows[:, 2 * n:-n],
+             ro=rows[:, -n:], t=DT_SAMPLE * np.array(SAMPLES))
+
+
 def _load(scene: str, level: str, healthy: bool = False):
     path = OUT / f"{_name(scene, level, healthy)}.npz"
     return np.load(path) if path.exists() else None
@@ -147,6 +177,29 @@ def metrics(scene: str, level: str) -> dict | None:
             "rss_gb": float(run["rss_gb"])}
 
 
+def verification() -> list[str]:
+    """Table rows: each level's healthy twin (the patch scenes' window, the patch off) against the converged section,
+    in both readings (relative L2 over the samples x 36 sensors, and over the window's sensors alone) and r_inner."""
+    from colontwin.manometry.lame import lame_pressure
+
+    ref = np.load(OUT / f"{SECTION}.npz") if (OUT / f"{SECTION}.npz").exists() else None
+    if ref is None:
+        return []
+    lame_ref, cath_ref = lame_pressure(ref["sigma"], ref["ri"], ref["ro"]), catheter(ref, next(iter(SCENES)))
+    lines = ["| healthy twin (r_max) | level | Lame, all sensors | Lame, window's sensors | catheter | max abs(r_inner) diff "
+             "at the lumen stations (cm) |", "|---|---|---|---|---|---|"]
+    for r_max, scene in ((3, "stiff_patch"), (2, "stiff_patch_r2")):
+        for level in LEVELS:
+            run = _load(scene, level, True)
+            if run is None:
+                continue
+            lame, w = lame_pressure(run["sigma"], run["ri"], run["ro"]), run["inside"].astype(bool)
+            lines.append(f"| {r_max} cm | {level} | {100 * _rel(lame, lame_ref):.2f} % "
+                         f"| {100 * _rel(lame[:, w], lame_ref[:, w]):.2f} % | {100 * _rel(catheter(run, scene), cath_ref):.2f} % "
+                         f"| {np.abs(run['r_profile'] - ref['r_profile']).max():.1e} |")
+    return lines
+
+
 def figure(ms: dict) -> str:
     """docs/figures/patch_window.png: per scene at its finest level, the Lame amplitude per sensor against its
     healthy twin's, and p at the patch centre over time; returns the figure's Markdown."""
@@ -182,21 +235,17 @@ def report() -> None:
 
     lines = ["| scene | level | window dofs | warm solve (s, median) | Lame peak ratio at the patch | Lame gap (kPa, at z cm) "
              "| catheter peak ratio | p at the patch centre, peak (kPa): healthy -> patch | abs(u) there, peak (cm) "
-             "| the paper | against the next level: Lame map, patch effect, p peak, peak ratio |",
+             "| the paper | against its refinements: Lame map, patch effect, p peak, peak ratio |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     results, finest = {}, {}
     for scene, paper in SCENES.items():
         ms = {level: metrics(scene, level) for level in LEVELS}
         ms = {k: v for k, v in ms.items() if v is not None}
-        order = list(ms)
-        for i, (level, m) in enumerate(ms.items()):
+        for level, m in ms.items():
             finest[scene] = m
-            conv = ""
-            if i + 1 < len(order):
-                nxt = ms[order[i + 1]]
-                conv = (f"vs {order[i + 1]}: {100 * _rel(m['lame'], nxt['lame']):.2f} %, "
-                        f"{100 * _rel(m['effect'], nxt['effect']):.1f} %, "
-                        f"{100 * abs(m['p_centre'] / nxt['p_centre'] - 1):.2f} %, {m['peak_ratio'] - nxt['peak_ratio']:+.3f}")
+            conv = "; ".join(f"vs {k}: {100 * _rel(m['lame'], n['lame']):.2f} %, {100 * _rel(m['effect'], n['effect']):.1f} %, "
+                             f"{100 * abs(m['p_centre'] / n['p_centre'] - 1):.2f} %, {m['peak_ratio'] - n['peak_ratio']:+.3f}"
+                             for k, n in ((k, ms[k]) for k in REFINED.get(level, []) if k in ms))
             results[f"{scene}-{level}"] = {k: v for k, v in m.items() if not isinstance(v, np.ndarray)}
             lines.append(f"| {scene} | {level} | {m['dofs']} | {m['solve_s']:.1f} | {m['peak_ratio']:.3f} "
                          f"| {m['gap_depth']:.4f} at {m['gap_z']:.1f} | {m['catheter_peak_ratio']:.3f} "
@@ -214,11 +263,16 @@ Levels: {levels}. The section outside: n_r = 4, 0.125 cm along z. Peak ratio: th
 the sensors within the patch's axial extent over the healthy twin's (colontwin.manometry.patch_effect); gap: the
 largest drop of that amplitude within 2 r_max of the patch centre. The catheter: the one-way lumen replayed on each
 run's ring-mean inner radius (benchmarks' catheter replay, from the first sample). The self-convergence column: a
-level's relative L2 difference from the next level over the samples x 36 sensors (the Lame map, and the patch's
+level's relative L2 difference from each of its refinements (one lever each) over the samples x 36 sensors (the Lame map, and the patch's
 effect on it), of the peak p at the patch centre, and the peak ratio's difference. Results:
 benchmarks/patch_outputs/results.json.
 
 {chr(10).join(lines)}
+
+**Verification on the healthy tube.** Each healthy twin against the converged section (n_r = 16, 0.03 cm along z,
+benchmarks/patch_outputs/section-ref.npz) at the same samples; its catheter through the same replay:
+
+{chr(10).join(verification())}
 
 {figure(finest) if finest else ""}
 """
@@ -236,6 +290,8 @@ def main(argv=None) -> None:
     if args.variant:
         run(args.variant[0], args.variant[1], args.variant[2] == "1")
         return
+    if args.only in (None, "runs") and not (OUT / f"{SECTION}.npz").exists():
+        run_section()
     if args.only in (None, "runs"):
         for level in args.levels:
             for scene in args.scenes:
