@@ -45,6 +45,9 @@ LEVELS = {"coarse": {"mesh_size": 0.125, "n_r": 2, "aspect": 4.0, "cell": "tetra
           "layers6": {"mesh_size": 0.125, "n_r": 6, "aspect": 8.0, "cell": "tetrahedron"},
           "layers8": {"mesh_size": 0.125, "n_r": 8, "aspect": 8.0, "cell": "tetrahedron"},
           "layers6-z": {"mesh_size": 0.0625, "n_r": 6, "aspect": 16.0, "cell": "tetrahedron"}}
+#: a level's solver keywords: at 0.52 M dofs MUMPS's default workspace (its estimate + 200 %) fails to allocate
+#: (INFOG(1) = -13) on 24 GB; the estimate + 40 % factorises
+SOLVER_KW = {"layers6-z": {"petsc_options": {"mat_mumps_icntl_14": 40}}}
 #: each level's refinements (one lever each): a level's row gives its difference from each
 REFINED = {"coarse": ["fine"], "fine": ["layers6"], "layers6": ["layers8", "layers6-z"]}
 MARGIN = 2.5  # cm past the patch's axial edge
@@ -77,7 +80,7 @@ def run(scene_name: str, level: str, healthy: bool) -> None:
     window = (patch.center_z - patch.r_max - MARGIN, patch.center_z + patch.r_max + MARGIN)
     z_s, z_l = sensor_z(50.0), cell_centres(50.0, scene.lumen.as_dict()["n_profile"])
     sw = SectionWindow(scene.mechanics_params(), patch, window=window, sensor_z=np.concatenate([z_s, z_l]),
-                       **LEVELS[level])
+                       **LEVELS[level], **SOLVER_KW.get(level, {}))
     r = 2.5 + 0.5 * patch.thickness  # the window's mesh is local: z - z_a
     a = np.radians(patch.center_angle)
     probe = np.array([[r * np.cos(a), r * np.sin(a), patch.center_z - window[0]]])
@@ -275,8 +278,42 @@ benchmarks/patch_outputs/section-ref.npz) at the same samples; its catheter thro
 {chr(10).join(verification())}
 
 {figure(finest) if finest else ""}
+
+{READING}
 """
     write_part("patch_window", text)
+
+
+READING = """**Reading the tables.**
+
+* *Verification on the healthy tube* (issue 20's 5 % in both readings): at `layers6` (n_r = 6, 1 cm around,
+  0.125 cm along z) the healthy twin is 3.1 % off the converged section in the Lame reading over the 36 sensors and
+  4.4 % (r_max 3) or 3.6 % (r_max 2) over the window's own sensors, 0.09 % in the catheter reading, r_inner within
+  8.4e-4 cm: met. `fine` (n_r = 4, 0.5 cm around) is 7.6 % at the window's sensors, `coarse` (n_r = 2) 15-17 %.
+  Twist is not read (the window's readings are the rings' hoop stress and radii).
+* *Self-convergence.* Through the wall, `layers6` against `layers8`: 0.28 % in the Lame map, 2.1 % in the patch's
+  effect on it, the peak ratio unchanged to 1e-3. The hydrostatic p at one point (the patch's centre, P1) moves
+  6.7 %, its healthy twin's with it (p over healthy p: 1.284 and 1.293). Along z: the `layers6` row's entry
+  against `layers6-z` (0.0625 cm along z, 1 cm around; MUMPS with ICNTL(14) = 40, see SOLVER_KW).
+* *What a mechanical patch does to the HRM.* The Lame reading over the patch rises 18 % (stiff) and falls 13 %
+  (soft); r_max 2 and 3 read the same there (both patches are 2 cm wide around the tube, r_min, and the sensor
+  over the centre reads the ring's mean). The catheter barely sees either patch (peak ratio 0.99 and 1.01): the
+  lumen reads the ring-mean inner radius, which a patch on part of the ring barely moves (abs(u) at its centre
+  changes by 0.1 % for the stiff patch, 6 % for the soft). No
+  patch opens a gap in the paper's sense (a drop of the contraction around a non-contracting patch, Figs 9-10):
+  the gap column's negative depth for the stiff patch is a rise. The mechanics' p at the patch's centre: stiff
+  x1.28, soft x0.45 at `layers6`; the paper gives ~5 -> > 7 kPa (x > 1.4) and ~5 -> < 3 kPa (x < 0.6): the soft
+  patch agrees, the stiff one is short of the paper's rise; our magnitudes are ~10x lower (the documented Lame
+  peak gap, docs/model.md; nothing tuned).
+* *Cost* (two runs side by side on the 2 cores): `layers6` on the 11 cm window is 0.26 M dofs, 6.4 GB, ~11 s a
+  warm solve (the first, with its factorisations, 2-3 min). 60 s of a patch scene at H = 0.05 s (the read grid's
+  step, docs/benchmarks/front_healthy.md) is 1200 solves, ~4 h: issue 20's 30 minutes missed ~8x; at the
+  catalogue's H = 0.4 s, 150 solves, ~30 min, but H = 0.2 s is already 12 % (Lame) and 18 % (catheter) off as
+  read (front_healthy). Not run as a twin
+  scene: the window is not yet a `[mechanics] model`.
+* *Sampling:* 21 samples 0.5 s apart undersample the envelopes (the zig-zag in the figure); the error is common to
+  each scene and its healthy twin, so the ratios carry less of it than the maps.
+"""
 
 
 def main(argv=None) -> None:
