@@ -48,6 +48,8 @@ LEVELS = {"coarse": {"mesh_size": 0.125, "n_r": 2, "aspect": 4.0, "cell": "tetra
 #: a level's solver keywords: at 0.52 M dofs MUMPS's default workspace (its estimate + 200 %) fails to allocate
 #: (INFOG(1) = -13) on 24 GB; the estimate + 40 % factorises
 SOLVER_KW = {"layers6-z": {"petsc_options": {"mat_mumps_icntl_14": 40}}}
+#: the level stored as a scene's patch reference (benchmarks/reference/<scene>_window), where it ran
+REFERENCE_LEVEL = "layers6-z"
 #: each level's refinements (one lever each): a level's row gives its difference from each
 REFINED = {"coarse": ["fine"], "fine": ["layers6"], "layers6": ["layers8", "layers6-z"]}
 MARGIN = 2.5  # cm past the patch's axial edge
@@ -203,6 +205,33 @@ def verification() -> list[str]:
     return lines
 
 
+def store_reference(scene: str, ms: dict) -> None:
+    """benchmarks/reference/<scene>_window/: the scene's finest run (REFERENCE_LEVEL) and its healthy twin as read
+    (Lame and catheter, kPa, samples x 36 sensors, t in s), with provenance and its self-convergence."""
+    from report import machine
+
+    m = ms[REFERENCE_LEVEL]
+    out = HERE / "reference" / f"{scene}_window"
+    out.mkdir(parents=True, exist_ok=True)
+    head = "t," + ",".join(f"p_{i + 1}" for i in range(m["lame"].shape[1]))
+    readings = {"lame": m["lame"], "lame_healthy": m["lame_healthy"], "catheter": m["catheter"],
+                "catheter_healthy": m["catheter"] - m["catheter_effect"]}
+    for name, data in readings.items():
+        np.savetxt(out / f"hrm_{name}.csv", np.column_stack([m["t"], data]), delimiter=",", header=head, comments="",
+                   fmt="%.6g")
+    coarser = {k: {"lame_map": _rel(ms[k]["lame"], m["lame"]), "patch_effect": _rel(ms[k]["effect"], m["effect"]),
+                   "peak_ratio": ms[k]["peak_ratio"] - m["peak_ratio"]} for k in ms if REFINED.get(k, []).count(REFERENCE_LEVEL)}
+    prov = {"scene": scene, "command": f"python benchmarks/patch_window.py --only runs --levels {REFERENCE_LEVEL} --scenes {scene}",
+            "level": {REFERENCE_LEVEL: LEVELS[REFERENCE_LEVEL]}, "solver": SOLVER_KW.get(REFERENCE_LEVEL, {}),
+            "window_margin_cm": MARGIN, "wave": "benchmarks/mech_window.py --only record", "t_s": m["t"].tolist(),
+            "healthy_twin": "the same scene with patch_enabled = false on the same mesh",
+            "readings": {"lame": "colontwin.manometry.lame at the 36 sensors (window rings inside, section outside)",
+                         "catheter": "the one-way lumen replayed on the ring-mean inner radius (patch_window.catheter)"},
+            "relative_l2_of_the_coarser_level": coarser, "dofs": m["dofs"], "warm_solve_s": m["solve_s"],
+            "rss_gb": m["rss_gb"], "machine": machine()}
+    (out / "provenance.json").write_text(json.dumps(prov, indent=1) + "\n")
+
+
 def figure(ms: dict) -> str:
     """docs/figures/patch_window.png: per scene at its finest level, the Lame amplitude per sensor against its
     healthy twin's, and p at the patch centre over time; returns the figure's Markdown."""
@@ -244,6 +273,8 @@ def report() -> None:
     for scene, paper in SCENES.items():
         ms = {level: metrics(scene, level) for level in LEVELS}
         ms = {k: v for k, v in ms.items() if v is not None}
+        if REFERENCE_LEVEL in ms:
+            store_reference(scene, ms)
         for level, m in ms.items():
             finest[scene] = m
             conv = "; ".join(f"vs {k}: {100 * _rel(m['lame'], n['lame']):.2f} %, {100 * _rel(m['effect'], n['effect']):.1f} %, "
@@ -293,8 +324,14 @@ READING = """**Reading the tables.**
   Twist is not read (the window's readings are the rings' hoop stress and radii).
 * *Self-convergence.* Through the wall, `layers6` against `layers8`: 0.28 % in the Lame map, 2.1 % in the patch's
   effect on it, the peak ratio unchanged to 1e-3. The hydrostatic p at one point (the patch's centre, P1) moves
-  6.7 %, its healthy twin's with it (p over healthy p: 1.284 and 1.293). Along z: the `layers6` row's entry
-  against `layers6-z` (0.0625 cm along z, 1 cm around; MUMPS with ICNTL(14) = 40, see SOLVER_KW).
+  6.7 %, its healthy twin's with it (p over healthy p: 1.284 and 1.293). Along z, `layers6` against `layers6-z`
+  (0.0625 cm along z, 0.52 M dofs, 12.3 GB, ~20 s a warm solve; MUMPS with ICNTL(14) = 40, see SOLVER_KW): 0.85 %
+  in the Lame map, 2.7 % in the patch's effect, p over healthy p 1.284 against 1.252; the healthy twin at
+  `layers6-z` is 2.6 % off the section at the window's sensors. So `layers6` is within 2 % of both refinements
+  in the Lame map and 2.1-2.7 % in the patch's effect (the 2 % of issue 20 missed by up to 0.7 points there); the
+  axial size is the larger lever left. A level refined in both (n_r 8 and 0.0625 cm: ~0.7 M dofs) is past this
+  machine's memory with MUMPS. Each scene's `layers6-z` run is stored as its patch reference, with its healthy
+  twin and provenance, in benchmarks/reference/<scene>_window/.
 * *What a mechanical patch does to the HRM.* The Lame reading over the patch rises 18 % (stiff) and falls 13 %
   (soft); r_max 2 and 3 read the same there (both patches are 2 cm wide around the tube, r_min, and the sensor
   over the centre reads the ring's mean). The catheter barely sees either patch (peak ratio 0.99 and 1.01): the
