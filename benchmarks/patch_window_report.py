@@ -251,3 +251,7 @@ READING = """**Reading the tables.**
 * *Sampling:* 21 samples 0.5 s apart undersample the envelopes (the zig-zag in the figure); the error is common to
   each scene and its healthy twin, so the ratios carry less of it than the maps.
 """
+
+
+if __name__ == "__main__":
+    report()
