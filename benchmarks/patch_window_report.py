@@ -208,46 +208,44 @@ samples x 36 sensors, and the patch's ratio of the peak p at its centre:
 
 READING = """**Reading the tables.**
 
-* *Verification on the healthy tube* (issue 20's 5 % in both readings): at `layers6` (n_r = 6, 1 cm around,
-  0.125 cm along z) the healthy twin is 3.1 % off the converged section in the Lame reading over the 36 sensors and
-  4.4 % (r_max 3) or 3.6 % (r_max 2) over the window's own sensors, 0.09 % in the catheter reading, r_inner within
-  8.4e-4 cm: met. `fine` (n_r = 4, 0.5 cm around) is 7.6 % at the window's sensors, `coarse` (n_r = 2) 15-17 %.
-  Twist is not read (the window's readings are the rings' hoop stress and radii).
-* *Self-convergence.* Through the wall, `layers6` against `layers8`: 0.28 % in the Lame map, 2.1 % in the patch's
-  effect on it, the peak ratio unchanged to 1e-3. The hydrostatic p at one point (the patch's centre, P1) moves
-  6.7 %, its healthy twin's with it (p over healthy p: 1.284 and 1.293). Along z, `layers6` against `layers6-z`
-  (0.0625 cm along z, 0.52 M dofs, 12.3 GB, ~20 s a warm solve; MUMPS with ICNTL(14) = 40, see SOLVER_KW): 0.85 %
-  in the Lame map, 2.7 % in the patch's effect, p over healthy p 1.284 against 1.252; the healthy twin at
-  `layers6-z` is 2.6 % off the section at the window's sensors. So `layers6` is within 2 % of both refinements
-  in the Lame map and 2.1-2.7 % in the patch's effect (the 2 % of issue 20 missed by up to 0.7 points there); the
-  axial size is the larger lever left. A level refined in both (n_r 8 and 0.0625 cm: ~0.7 M dofs) is past this
-  machine's memory with MUMPS. Each scene's `layers6-z` run is stored as its patch reference, with its healthy
-  twin and provenance, in benchmarks/reference/<scene>_window/.
+* *Verification on the healthy tube* (issue 20's 5 % in both readings): at `layers6` (n_r = 6, 1 cm around, 0.125 cm
+  along z) the healthy twin is 3.1 % off the converged section in the Lame reading over the 36 sensors and 4.4 %
+  (r_max 3) or 3.6 % (r_max 2) over the window's own sensors, 0.09 % in the catheter reading, r_inner within 8.4e-4
+  cm: met. `fine` (n_r = 4, 0.5 cm around) is 7.6 % at the window's sensors, `coarse` (n_r = 2) 15-17 %. Twist is
+  not read (the window's readings are the rings' hoop stress and radii).
+* *Self-convergence* (`stiff_patch` / `soft_patch`). Through the wall, `layers6` against `layers8`: 0.28 % / 0.26 %
+  in the Lame map, 2.1 % / 1.3 % in the patch's effect on it, the peak ratio unchanged to 1e-3. The hydrostatic p at
+  one point (the patch's centre, P1) moves 6.7-8 %, its healthy twin's with it (stiff: p over healthy p 1.284 and
+  1.293). Along z, `layers6` against `layers6-z` (0.0625 cm along z, 0.52 M dofs, 12.9 GB, ~20 s a warm solve; MUMPS
+  with ICNTL(14) = 40, see SOLVER_KW): 0.85 % / 0.83 % in the Lame map, 2.7 % / 2.2 % in the patch's effect; the
+  healthy twin at `layers6-z` is 2.6 % off the section at the window's sensors. So `layers6` is within 2 % of both
+  refinements in the Lame map and within 1.3-2.7 % in the patch's effect (issue 20's 2 % missed by up to 0.7 points
+  there); the axial size is the larger lever left. A level refined in both (n_r 8 and 0.0625 cm: ~0.7 M dofs) is
+  past this machine's memory with MUMPS. Each scene's `layers6-z` run is stored as its patch reference, with its
+  healthy twin and provenance, in benchmarks/reference/<scene>_window/.
 * *The patch front:* `layers6` is the fastest level within 5 % of the reference in the Lame map, the patch's effect
-  on it and the p ratio (0.85 %, 2.7 %, 2.5 % for `stiff_patch`); `fine` costs more for less, `coarse` is 19 % off
-  in the effect. The warm-solve times come from runs paired two at a time on the 2 cores, so they carry ~30 %
-  noise; the ranking does not depend on it. The twin's patch scenes do not default to it yet (the window is not a
-  `[mechanics] model`), so a run does not state this error.
+  on it and the p ratio (0.85 %, 2.7 %, 2.5 % for `stiff_patch`, 0.83 %, 2.2 %, 2.0 % for `soft_patch`); `fine`
+  costs more for less, `coarse` is 13-19 % off in the effect. The warm-solve times come from runs paired two at a
+  time on the 2 cores, so they carry ~30 % noise; the ranking does not depend on it. The twin's patch scenes do not
+  default to it yet (the window is not a `[mechanics] model`), so a run does not state this error.
 * *What a mechanical patch does to the HRM.* The Lame reading over the patch rises 18 % (stiff) and falls 13 %
-  (soft); r_max 2 and 3 read the same there (both patches are 2 cm wide around the tube, r_min, and the sensor
-  over the centre reads the ring's mean). The catheter barely sees either patch (peak ratio 0.99 and 1.01): the
-  lumen reads the ring-mean inner radius, which a patch on part of the ring barely moves (abs(u) at its centre
-  changes by 0.1 % for the stiff patch, 6 % for the soft). No
-  patch opens a gap in the paper's sense (a drop of the contraction around a non-contracting patch, Figs 9-10):
-  the gap column's negative depth for the stiff patch is a rise. The mechanics' p at the patch's centre: stiff
-  x1.28, soft x0.45 at `layers6`; the paper gives ~5 -> > 7 kPa (x > 1.4) and ~5 -> < 3 kPa (x < 0.6): the soft
-  patch agrees, the stiff one is short of the paper's rise; our magnitudes are ~10x lower (the documented Lame
-  peak gap, docs/model.md; nothing tuned).
-* *Cost* (two runs side by side on the 2 cores): `layers6` on the 11 cm window is 0.26 M dofs, 6.4 GB, ~11 s a
-  warm solve (the first, with its factorisations, 2-3 min). 60 s of a patch scene at H = 0.05 s (the read grid's
-  step, docs/benchmarks/front_healthy.md) is 1200 solves, ~4 h: issue 20's 30 minutes missed ~8x; at the
-  catalogue's H = 0.4 s, 150 solves, ~30 min, but H = 0.2 s is already 12 % (Lame) and 18 % (catheter) off as
-  read (front_healthy). Not run as a twin
-  scene: the window is not yet a `[mechanics] model`.
-* *Issue 20's targets on the window:* within 5 % of the converged section on the healthy tube in both readings:
-  met at `layers6`. 60 s of a patch scene within 5 % of its reference in under 30 min: within 5 %, but ~4 h (8x
-  over), and not run as a scene. 10x faster than `solver = paper`: not measured on the window. Peak memory at most
-  16 GB: `layers6` 6.4 GB, the reference level 12.3 GB.
+  (soft); r_max 2 and 3 read the same there (both patches are 2 cm wide around the tube, r_min, and the sensor over
+  the centre reads the ring's mean). The catheter barely sees either patch (peak ratio 0.99 and 1.01): the lumen
+  reads the ring-mean inner radius, which a patch on part of the ring barely moves (abs(u) at its centre changes by
+  0.1 % for the stiff patch, 6 % for the soft). No patch opens a gap in the paper's sense (a drop of the contraction
+  around a non-contracting patch, Figs 9-10): the gap column's negative depth for the stiff patch is a rise. The
+  mechanics' p at the patch's centre: stiff x1.28, soft x0.45 at `layers6`; the paper gives ~5 -> > 7 kPa (x > 1.4)
+  and ~5 -> < 3 kPa (x < 0.6): the soft patch agrees, the stiff one is short of the paper's rise; our magnitudes are
+  ~10x lower (the documented Lame peak gap, docs/model.md; nothing tuned).
+* *Cost* (two runs side by side on the 2 cores): `layers6` on the 11 cm window is 0.26 M dofs, 6.4 GB, ~11 s a warm
+  solve (the first, with its factorisations, 2-3 min). 60 s of a patch scene at H = 0.05 s (the read grid's step,
+  docs/benchmarks/front_healthy.md) is 1200 solves, ~4 h: issue 20's 30 minutes missed ~8x; at the catalogue's H =
+  0.4 s, 150 solves, ~30 min, but H = 0.2 s is already 12 % (Lame) and 18 % (catheter) off as read (front_healthy).
+  Not run as a twin scene: the window is not yet a `[mechanics] model`.
+* *Issue 20's targets on the window:* within 5 % of the converged section on the healthy tube in both readings: met
+  at `layers6`. 60 s of a patch scene within 5 % of its reference in under 30 min: within 5 %, but ~4 h (8x over),
+  and not run as a scene. 10x faster than `solver = paper`: not measured on the window. Peak memory at most 16 GB:
+  `layers6` 6.4 GB, the reference level 12.9 GB.
 * *Sampling:* 21 samples 0.5 s apart undersample the envelopes (the zig-zag in the figure); the error is common to
   each scene and its healthy twin, so the ratios carry less of it than the maps.
 """
