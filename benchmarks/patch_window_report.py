@@ -238,14 +238,15 @@ READING = """**Reading the tables.**
   and ~5 -> < 3 kPa (x < 0.6): the soft patch agrees, the stiff one is short of the paper's rise; our magnitudes are
   ~10x lower (the documented Lame peak gap, docs/model.md; nothing tuned).
 * *Cost* (two runs side by side on the 2 cores): `layers6` on the 11 cm window is 0.26 M dofs, 6.4 GB, ~11 s a warm
-  solve (the first, with its factorisations, 2-3 min). 60 s of a patch scene at H = 0.05 s (the read grid's step,
-  docs/benchmarks/front_healthy.md) is 1200 solves, ~4 h: issue 20's 30 minutes missed ~8x; at the catalogue's H =
-  0.4 s, 150 solves, ~30 min, but H = 0.2 s is already 12 % (Lame) and 18 % (catheter) off as read (front_healthy).
-  Not run as a twin scene: the window is not yet a `[mechanics] model`.
+  solve (the first, with its factorisations, 2-3 min; `stiff_patch` run alone: 10.6 s, the first 134 s). 60 s of a
+  patch scene at H = 0.05 s (the read grid's step, docs/benchmarks/front_healthy.md) is 1200 solves, ~3.5 h: issue
+  20's 30 minutes missed ~7x; at the catalogue's H = 0.4 s, 150 solves, ~30 min, but H = 0.2 s is already 12 %
+  (Lame) and 18 % (catheter) off as read (front_healthy). Not run as a twin scene: the window is not yet a
+  `[mechanics] model`.
 * *Issue 20's targets on the window:* within 5 % of the converged section on the healthy tube in both readings: met
-  at `layers6`. 60 s of a patch scene within 5 % of its reference in under 30 min: within 5 %, but ~4 h (8x over),
-  and not run as a scene. 10x faster than `solver = paper`: not measured on the window. Peak memory at most 16 GB:
-  `layers6` 6.4 GB, the reference level 12.9 GB.
+  at `layers6`. 60 s of a patch scene within 5 % of its reference in under 30 min: within 5 %, but ~3.5 h (~7x
+  over), and not run as a scene. 10x faster than `solver = paper`: not measured on the window. Peak memory at most
+  16 GB: `layers6` 6.4 GB, the reference level 12.9 GB.
 * *Sampling:* 21 samples 0.5 s apart undersample the envelopes (the zig-zag in the figure); the error is common to
   each scene and its healthy twin, so the ratios carry less of it than the maps.
 """
