@@ -90,11 +90,12 @@ def _save(tag: str, rows: list, times: list, ks: list, **extra) -> None:
              rss_gb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6, **extra)
 
 
-def run_section(tag: str, n_r: int, n_z: int, degree: int) -> None:
+def solve_section(n_r: int, n_z: int, z: np.ndarray, ks, degree: int = 1) -> tuple[np.ndarray, list, int]:
+    """The healthy tube's (r, z) section (n_r cells through the wall, n_z along it, u_s in P<degree>) solved on the
+    recorded wave's rows ks: (rows x 3 x len(z) of sigma_c (kPa), r_inner, r_outer (cm) at z, solve times (s), dofs)."""
     import dolfinx_solver  # noqa: F401
 
     from colontwin import scenes
-    from colontwin.manometry import sensor_z
     from colontwin.manometry.sensors import AxisymmetricSensors
     from colontwin.mechanics.axisymmetric import AxisymmetricModel, AxisymmetricSolver
 
@@ -106,16 +107,24 @@ def run_section(tag: str, n_r: int, n_z: int, degree: int) -> None:
 
     w = np.load(WAVE)
     mech = Solver(scenes.load("healthy").mechanics_params(), n_r=n_r, n_z=n_z)
-    sensors = AxisymmetricSensors(mech, sensor_z(50.0))
+    sensors = AxisymmetricSensors(mech, z)
     Z = mech.nodes()[:, 1]
     rows, times = [], []
-    for k in range(len(w["t"])):
+    for k in ks:
         t0 = time.perf_counter()
         mech.solve(np.interp(Z, w["z"], w["u_s"][k]))
         times.append(time.perf_counter() - t0)
         ri, ro = sensors.radii()
         rows.append([sensors.sigma_c(), ri, ro])
-    _save(tag, rows, times, list(range(len(w["t"]))), dofs=mech.model.V_u.dofmap.index_map.size_global * 2)
+    return np.array(rows), times, mech.model.V_u.dofmap.index_map.size_global * 2
+
+
+def run_section(tag: str, n_r: int, n_z: int, degree: int) -> None:
+    from colontwin.manometry import sensor_z
+
+    ks = list(range(len(np.load(WAVE)["t"])))
+    rows, times, dofs = solve_section(n_r, n_z, sensor_z(50.0), ks, degree)
+    _save(tag, rows, times, ks, dofs=dofs)
 
 
 def run_window(tag: str, scene_name: str, mesh_size: float, n_r: int, aspect: float, z_a: float, z_b: float,

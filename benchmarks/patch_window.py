@@ -32,7 +32,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 OUT = HERE / "patch_outputs"
 sys.path.insert(0, str(HERE))
-from mech_window import DT_SAMPLE, WAVE  # noqa: E402  (the recorded wave)
+from mech_window import DT_SAMPLE, WAVE, solve_section  # noqa: E402  (the recorded wave, the section)
 
 #: the mechanical patch scenes (the EP does not see them) and what the paper states for each (Figs 6, 8)
 SCENES = {"stiff_patch": "p: ~5 -> > 7 kPa over the patch", "stiff_patch_r2": "p: ~5 -> > 7 kPa over the patch",
@@ -112,26 +112,15 @@ def run(scene_name: str, level: str, healthy: bool) -> None:
 def run_section() -> None:
     """The healthy tube's converged (r, z) section (mech_window.py's reference: n_r = 16, 0.03 cm along z) at the
     same samples: the Lame reading at the 36 sensors and r_inner at the patch scenes' lumen stations (the catheter)."""
-    import dolfinx_solver  # noqa: F401
-
     from colontwin import scenes
     from colontwin.lumen.grid import cell_centres
     from colontwin.manometry import sensor_z
-    from colontwin.manometry.sensors import AxisymmetricSensors
-    from colontwin.mechanics.axisymmetric import AxisymmetricSolver
 
-    w, scene = np.load(WAVE), scenes.load("healthy")
     z_s, z_l = sensor_z(50.0), cell_centres(50.0, scenes.load(next(iter(SCENES))).lumen.as_dict()["n_profile"])
-    mech = AxisymmetricSolver(scene.mechanics_params(), n_r=16, n_z=1600)
-    sensors, Z = AxisymmetricSensors(mech, np.concatenate([z_s, z_l])), mech.nodes()[:, 1]
-    rows = []
-    for k in SAMPLES:
-        mech.solve(np.interp(Z, w["z"], w["u_s"][k]))
-        ri, ro = sensors.radii()
-        rows.append(np.concatenate([sensors.sigma_c()[:z_s.size], ri, ro[:z_s.size]]))
-    rows, n = np.array(rows), z_s.size
-    np.savez(OUT / f"{SECTION}.npz", sigma=rows[:, :n], ri=rows[:, n:2 * n], r_profile=rows[:, 2 * n:-n],
-             ro=rows[:, -n:], t=DT_SAMPLE * np.array(SAMPLES))
+    rows, _, _ = solve_section(16, 1600, np.concatenate([z_s, z_l]), SAMPLES)
+    n = z_s.size
+    np.savez(OUT / f"{SECTION}.npz", sigma=rows[:, 0, :n], ri=rows[:, 1, :n], r_profile=rows[:, 1, n:],
+             ro=rows[:, 2, :n], t=DT_SAMPLE * np.array(SAMPLES))
 
 
 def main(argv=None) -> None:

@@ -99,7 +99,7 @@ def store_reference(scene: str, ms: dict) -> None:
         np.savetxt(out / f"hrm_{name}.csv", np.column_stack([m["t"], data]), delimiter=",", header=head, comments="",
                    fmt="%.6g")
     coarser = {k: {"lame_map": _rel(ms[k]["lame"], m["lame"]), "patch_effect": _rel(ms[k]["effect"], m["effect"]),
-                   "peak_ratio": ms[k]["peak_ratio"] - m["peak_ratio"]} for k in ms if REFINED.get(k, []).count(REFERENCE_LEVEL)}
+                   "peak_ratio": ms[k]["peak_ratio"] - m["peak_ratio"]} for k in ms if REFERENCE_LEVEL in REFINED.get(k, [])}
     prov = {"scene": scene, "command": f"python benchmarks/patch_window.py --only runs --levels {REFERENCE_LEVEL} --scenes {scene}",
             "level": {REFERENCE_LEVEL: LEVELS[REFERENCE_LEVEL]}, "solver": SOLVER_KW.get(REFERENCE_LEVEL, {}),
             "window_margin_cm": MARGIN, "wave": "benchmarks/mech_window.py --only record", "t_s": m["t"].tolist(),
@@ -112,7 +112,7 @@ def store_reference(scene: str, ms: dict) -> None:
 
 
 def figure(ms: dict) -> str:
-    """docs/figures/patch_window.png: per scene at its finest level, the Lame amplitude per sensor against its
+    """docs/figures/patch_window.png: per scene ({scene: (level, metrics)}, its finest level), the Lame amplitude per sensor against its
     healthy twin's, and p at the patch centre over time; returns the figure's Markdown."""
     import matplotlib
 
@@ -125,11 +125,11 @@ def figure(ms: dict) -> str:
 
     z = sensor_z(50.0)
     fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4))
-    for scene, m in ms.items():
-        line, = a.plot(z, envelope(m["lame"]), ".-", label=scene)
+    for scene, (level, m) in ms.items():
+        line, = a.plot(z, envelope(m["lame"]), ".-", label=f"{scene} ({level})")
         b.plot(m["t"], m["p_t"], "-", color=line.get_color(), label=scene)
-    any_m = next(iter(ms.values()))
-    a.plot(z, envelope(any_m["lame_healthy"]), "k--", label="healthy (r_max 3 mesh)")
+    any_level, any_m = next(iter(ms.values()))
+    a.plot(z, envelope(any_m["lame_healthy"]), "k--", label=f"healthy ({any_level}, r_max 3 mesh)")
     b.plot(any_m["t"], any_m["p_t_healthy"], "k--", label="healthy")
     a.set(xlim=(15, 35), xlabel="sensor z (cm)", ylabel="Lame reading: rise above baseline (kPa)",
           title="the patch's imprint on the Lame reading")
@@ -162,7 +162,7 @@ def report() -> None:
                       f"| {100 * abs(m['p_centre'] / m['p_centre_healthy'] / (ref['p_centre'] / ref['p_centre_healthy']) - 1):.1f} % |"
                       for k, m in ms.items() if k != REFERENCE_LEVEL]
         for level, m in ms.items():
-            finest[scene] = m
+            finest[scene] = (level, m)
             conv = "; ".join(f"vs {k}: {100 * _rel(m['lame'], n['lame']):.2f} %, {100 * _rel(m['effect'], n['effect']):.1f} %, "
                              f"{100 * abs(m['p_centre'] / n['p_centre'] - 1):.2f} %, {m['peak_ratio'] - n['peak_ratio']:+.3f}"
                              for k, n in ((k, ms[k]) for k in REFINED.get(level, []) if k in ms))
@@ -213,6 +213,10 @@ READING = """**Reading the tables.**
   (r_max 3) or 3.6 % (r_max 2) over the window's own sensors, 0.09 % in the catheter reading, r_inner within 8.4e-4
   cm: met. `fine` (n_r = 4, 0.5 cm around) is 7.6 % at the window's sensors, `coarse` (n_r = 2) 15-17 %. Twist is
   not read (the window's readings are the rings' hoop stress and radii).
+* *What the reference shares with every level:* the wave (the EP), the Newton tolerances, the section outside the
+  window (n_r = 4, 0.125 cm along z), and the 21 samples 0.5 s apart (quasi-static, one-way: no H). Its errors
+  against the levels are therefore the window mesh's alone; the section outside is covered by the healthy twins'
+  check against the converged section (all 36 sensors), and the samples by *Sampling* below.
 * *Self-convergence* (`stiff_patch` / `soft_patch`). Through the wall, `layers6` against `layers8`: 0.28 % / 0.26 %
   in the Lame map, 2.1 % / 1.3 % in the patch's effect on it, the peak ratio unchanged to 1e-3. The hydrostatic p at
   one point (the patch's centre, P1) moves 6.7-8 %, its healthy twin's with it (stiff: p over healthy p 1.284 and
