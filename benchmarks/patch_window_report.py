@@ -111,6 +111,53 @@ def store_reference(scene: str, ms: dict) -> None:
     (out / "provenance.json").write_text(json.dumps(prov, indent=1) + "\n")
 
 
+def window_front(all_ms: dict) -> None:
+    """src/colontwin/coupling/window_front.json: each scene's levels against its patch reference and each healthy
+    twin against the converged section, by the twin's window parameters (what a run with ``[mechanics] model =
+    'window'`` states as its expected error, colontwin.coupling.expected)."""
+    from report import machine
+
+    from colontwin.manometry.lame import lame_pressure
+
+    rows = []
+    for scene, ms in all_ms.items():
+        ref = ms.get(REFERENCE_LEVEL)
+        for level, m in ms.items():
+            if ref is None or level == REFERENCE_LEVEL:
+                continue
+            p_ratio = m["p_centre"] / m["p_centre_healthy"] / (ref["p_centre"] / ref["p_centre_healthy"]) - 1
+            rows.append({"scene": scene, "level": level, **_window_keys(level),
+                         "lame_rel_l2": _rel(m["lame"], ref["lame"]), "catheter_rel_l2": _rel(m["catheter"], ref["catheter"]),
+                         "patch_effect_rel_l2": _rel(m["effect"], ref["effect"]), "p_centre_ratio_rel": abs(p_ratio),
+                         "warm_solve_s": m["solve_s"], "dofs": m["dofs"], "rss_gb": m["rss_gb"]})
+    section = np.load(OUT / f"{SECTION}.npz")
+    lame_sec, cath_sec = lame_pressure(section["sigma"], section["ri"], section["ro"]), catheter(section, next(iter(SCENES)))
+    healthy = []
+    for scene in ("stiff_patch", "stiff_patch_r2"):
+        for level in LEVELS:
+            run = _load(scene, level, True)
+            if run is not None:
+                lame = lame_pressure(run["sigma"], run["ri"], run["ro"])
+                healthy.append({"r_max": float(scene.endswith("_r2") and 2 or 3), "level": level, **_window_keys(level),
+                                "lame_rel_l2": _rel(lame, lame_sec), "catheter_rel_l2": _rel(catheter(run, scene), cath_sec)})
+    out = {"reference": f"benchmarks/reference/<scene>_window ({REFERENCE_LEVEL}: {LEVELS[REFERENCE_LEVEL]})",
+           "healthy_reference": f"the converged (r, z) section (n_r = 16, 0.03 cm along z, patch_outputs/{SECTION}.npz)",
+           "grid": f"{len(section['t'])} samples 0.5 s apart x 36 sensors (quasi-static, one-way)",
+           "covers": "the window's mesh alone: the EP wave, the samples and the Newton tolerances are the reference's; "
+                     "not H, the EP's time step, the lumen's load or the start-up",
+           "generated_by": "python benchmarks/patch_window.py --only report", "machine": machine(),
+           "rows": rows, "healthy": healthy}
+    path = HERE.parent / "src" / "colontwin" / "coupling" / "window_front.json"
+    path.write_text(json.dumps(out, indent=1) + "\n")
+
+
+def _window_keys(level: str) -> dict:
+    """The twin's [mechanics] window parameters of a benchmark level (the section: 4 cells through the wall)."""
+    lv = LEVELS[level]
+    return {"window_cells": lv["n_r"], "window_mesh_size": lv["mesh_size"], "window_aspect": lv["aspect"],
+            "window_margin": MARGIN, "section_cells": 4, "cell": lv["cell"]}
+
+
 def figure(ms: dict) -> str:
     """docs/figures/patch_window.png: per scene ({scene: (level, metrics)}, its finest level), the Lame amplitude per sensor against its
     healthy twin's, and p at the patch centre over time; returns the figure's Markdown."""
@@ -151,9 +198,10 @@ def report() -> None:
     results, finest = {}, {}
     front = ["| scene | level | warm solve (s) | Lame map | patch effect on it | p at the centre over healthy p |",
              "|---|---|---|---|---|---|"]
+    all_ms = {}
     for scene, paper in SCENES.items():
         ms = {level: metrics(scene, level) for level in LEVELS}
-        ms = {k: v for k, v in ms.items() if v is not None}
+        ms = all_ms[scene] = {k: v for k, v in ms.items() if v is not None}
         if REFERENCE_LEVEL in ms:
             store_reference(scene, ms)
             ref = ms[REFERENCE_LEVEL]
@@ -172,6 +220,7 @@ def report() -> None:
                          f"| {m['p_centre_healthy']:.3f} -> {m['p_centre']:.3f} "
                          f"| {m['u_centre_healthy']:.4f} -> {m['u_centre']:.4f} | {paper} | {conv} |")
     (OUT / "results.json").write_text(json.dumps(results, indent=1) + "\n")
+    window_front(all_ms)
     levels = "; ".join(f"{k}: {v['mesh_size']:g} cm along z, {v['mesh_size'] * v['aspect']:g} cm around, n_r = "
                        f"{v['n_r']}, {'Q2/Q1 hexahedra' if v['cell'] == 'hexahedron' else 'P2/P1 tetrahedra'}"
                        for k, v in LEVELS.items())

@@ -235,19 +235,26 @@ def test_mechanics_fmu_in_foreign_host_1000_inactive_steps(fmus, mech_api, geome
     assert max(err.values()) <= 1e-12, err
 
 
-def test_mechanics_fmu_axisymmetric_is_the_section_component(fmus, geometry, wave, tmp_path):
-    """The same ColonMechanics with the parameter model = 'axisymmetric': under fmpy its blocks equal those of
-    AxisymmetricMechanicsComponent on the baked mesh to round-off (uniform: bit for bit; the wave after it: ~3e-15),
-    and its state rolls back exactly."""
+#: the window's coarsest level (2 layers, 0.5 cm along z, 1 cm around): the FMI path is that of every level
+WINDOW = {"window_cells": 2, "window_mesh_size": 0.5, "window_aspect": 2.0}
+
+
+@pytest.mark.parametrize("model", ["axisymmetric", "window"])
+def test_mechanics_fmu_section_models_are_their_components(fmus, geometry, wave, tmp_path, model):
+    """The same ColonMechanics with the parameter model = 'axisymmetric' (the section) or 'window' (the section and
+    the 3-D window around the baked patch): under fmpy its blocks equal those of the model's component
+    (colontwin.twin.baked.mechanics_class) on the baked mesh to round-off (uniform: bit for bit; the wave after it:
+    ~3e-15), and its state rolls back exactly."""
     from colontwin.lumen import cell_centres
     from colontwin.manometry import sensor_z
-    from colontwin.twin.section import AxisymmetricMechanicsComponent
+    from colontwin.twin.baked import mechanics_class
 
-    scene = scenes.load("healthy_3d", {"mechanics": {**MECH, "model": "axisymmetric"}})
+    scene = scenes.load("healthy_3d", {"mechanics": {**MECH, "model": model, **(WINDOW if model == "window" else {})}})
     params = scene.mechanics_params()
-    comp = AxisymmetricMechanicsComponent(geometry, params, sensor_z=sensor_z(geometry.length),
-                                          z_profile=cell_centres(geometry.length, scene.section("lumen").n_profile))
-    fmu = _open(fmus["ColonMechanics"], "section", tmp_path, params)
+    comp = mechanics_class(model)(geometry, params, sensor_z=sensor_z(geometry.length),
+                                  z_profile=cell_centres(geometry.length, scene.section("lumen").n_profile))
+    fmu = _open(fmus["ColonMechanics"], model, tmp_path, params)
+    comp.initialize()  # what the FMU does at exitInitializationMode
     try:
         for k, u_s in enumerate((np.full(wave.size, U_UNIFORM), wave)):
             comp.blocks["u_s"][:] = u_s

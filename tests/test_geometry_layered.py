@@ -122,7 +122,7 @@ def test_a_layered_run_keeps_the_ep_on_tetrahedra():
     def ep_preset(scene, preset):
         return scenes.resolve_plan(scene, preset).ep_preset
 
-    scene = scenes.load("stiff_patch")
+    scene = scenes.load("stiff_patch", {"mechanics": {"model": "full"}, "ep": {"mesh_preset": "same"}})
     assert ep_preset(scene, "layered") == GL.LAYERED_PRESETS["layered"]["ep"]  # [ep] mesh_preset = 'same'
     assert ep_preset(scene, "default") is None
     assert ep_preset(scenes.load("stiff_patch", {"ep": {"mesh_preset": "fine"}}), "layered") == "fine"

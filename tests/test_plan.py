@@ -24,6 +24,8 @@ EP, MECH, LUMEN = "ColonEP", "ColonMechanics", "ColonLumen"
 U_S, DISP = (EP, "u_s", MECH, "u_s"), (MECH, "displacement", EP, "displacement")
 R_PROF, P_PROF = (MECH, "r_profile", LUMEN, "r_profile"), (LUMEN, "p_profile", MECH, "p_lumen_profile")
 TWIN = (EP, MECH, LUMEN)
+#: a patch scene on the 3-D mechanics and a 3-D EP (the patch scenes default to the window on the axial EP)
+FULL = {"mechanics": {"model": "full"}, "ep": {"mesh_preset": "same"}}
 
 #: (scene, overrides, --preset) -> (components, run's mesh, EP's own mesh, lumen coupling, stations, links, u_s at the
 #: axial EP's nodes)
@@ -42,11 +44,12 @@ CASES = [
     ("healthy_3d", {"ep": {"mesh_preset": "quick"}}, "quick", TWIN, "quick", None, "one_way", 100, (U_S, R_PROF), False),
     ("healthy_3d", {"ep": {"mechano_electric_feedback": True}}, "quick", TWIN, "quick", None, "one_way", 100,
      (U_S, DISP, R_PROF), False),
-    ("stiff_patch", {}, "default", TWIN, "default", None, "one_way", 100, (U_S, R_PROF), False),
-    ("stiff_patch", {}, "layered", TWIN, "layered", "default", "one_way", 100, (U_S, R_PROF), False),
-    ("stiff_patch", {}, "layered_quick", TWIN, "layered_quick", "quick", "one_way", 100, (U_S, R_PROF), False),
-    ("stiff_patch", {"ep": {"mesh_preset": "fine"}}, "layered", TWIN, "layered", "fine", "one_way", 100, (U_S, R_PROF),
-     False),
+    ("stiff_patch", {}, "default", TWIN, "default", "axial", "one_way", 200, (U_S, R_PROF), True),  # the window
+    ("stiff_patch", FULL, "default", TWIN, "default", None, "one_way", 200, (U_S, R_PROF), False),
+    ("stiff_patch", FULL, "layered", TWIN, "layered", "default", "one_way", 200, (U_S, R_PROF), False),
+    ("stiff_patch", FULL, "layered_quick", TWIN, "layered_quick", "quick", "one_way", 200, (U_S, R_PROF), False),
+    ("stiff_patch", {**FULL, "ep": {"mesh_preset": "fine"}}, "layered", TWIN, "layered", "fine", "one_way", 200,
+     (U_S, R_PROF), False),
     ("entrainment", {}, "quick", (EP,), "quick", None, "off", 0, (), False),
     ("entrainment", {}, "layered", (EP,), "layered", None, "off", 0, (), False),
     ("conduction_velocity", {}, "quick", (), "quick", None, "off", 0, (), False),

@@ -174,7 +174,9 @@ def test_patch_grid_plans_a_healthy_reference_per_mesh():
 def test_patch_grid_ratio_against_the_healthy_run(tmp_path):
     out = tmp_path / "sweep"
     rc, _, err = _finish(_sweep("stiff_patch", "--quick", "--driver", "direct", "--t-end", "1.2", "--warmup", "16",
-                                "--set", "mechanics.element=P1P1", "--grid", "patch.mu_patch=5", "--workers", "2",
+                                "--set", "mechanics.element=P1P1", "--set", "mechanics.model=full", "--set",
+                                "ep.mesh_preset=same", "--set", "ep.dt=0.1", "--set", "run.H=0.4",  # the 3-D quick mesh
+                                "--grid", "patch.mu_patch=5", "--workers", "2",
                                 "-q", "--out", str(out)))
     assert rc == 0, err[-3000:]
     rows = _rows(out / "sweep.md")

@@ -148,11 +148,23 @@ MECHANICS = _table(
           kind="int", lo=0, hi=8),
     Param("fibre_switch_width", 0.0, "-", "width eps of a smoothed tension-only fibre switch (a model change, "
           "docs/model.md, mechanics); 0: the exact (I4 - 1)_+ of eq. 8", lo=0, hi=0.1),
-    Param("model", "full", "-", "mechanics model: 'full' (3-D) or 'axisymmetric' (the (r, z) section: scenes without "
-          "a patch or feedback, one rank; docs/model.md, mechanics)", kind="enum", choices=("full", "axisymmetric")),
-    Param("section_cells", 4, "-", "model 'axisymmetric': cells through the wall of the (r, z) section (square cells "
-          "along z; 4: 0.084, 8: 0.015 rel L2 of the Lame map from 16, docs/benchmarks.md)", kind="int", lo=1, hi=64),
+    Param("model", "full", "-", "mechanics model: 'full' (3-D), 'axisymmetric' (the (r, z) section: scenes without "
+          "a patch or feedback, one rank) or 'window' (the section and a 3-D window around the patch, one rank; "
+          "docs/model.md, mechanics)", kind="enum", choices=("full", "axisymmetric", "window")),
+    Param("section_cells", 4, "-", "models 'axisymmetric' and 'window': cells through the wall of the (r, z) section "
+          "(square cells along z; 4: 0.084, 8: 0.015 rel L2 of the Lame map from 16, docs/benchmarks.md)",
+          kind="int", lo=1, hi=64),
+    Param("window_margin", 2.5, "cm", "model 'window': the window's length past the patch's axial edge on each side "
+          "(the patch's stress effect decays to 1 % within 2.5 cm, docs/benchmarks/mechanics_window.md)", lo=0),
+    Param("window_cells", 6, "-", "model 'window': P2/P1 tetrahedral layers through the wall (6: the patch front's "
+          "fastest level within 5 % of the patch reference, docs/benchmarks/patch_window.md)", kind="int", lo=1, hi=16),
+    Param("window_mesh_size", 0.125, "cm", "model 'window': the window's cell size along z", lo=0.02, hi=1.0),
+    Param("window_aspect", 8.0, "-", "model 'window': the window's cell size around the tube over its size along z",
+          lo=1.0, hi=32.0),
 )
+
+#: the mechanics parameters that place and mesh the 3-D window (``model = 'window'``, colontwin.twin.window)
+WINDOW_KEYS = ("window_margin", "window_cells", "window_mesh_size", "window_aspect")
 
 # --- the bio-printed patch (Section 4.1) -----------------------------------------------------------------------
 PATCH = _table(

@@ -9,7 +9,8 @@ point evaluation underneath is :class:`colontwin.sampling.PointSampler` (cell lo
   of another (the EP on its own mesh <-> the mechanics mesh, ``[ep] mesh_preset``; docs/model/coupling.md).
 * **3-D <-> section**: :class:`SectionSampler` (a 3-D P1 u_s -> the (r, z) section's nodes: the ring mean) and
   :class:`SectionRevolve` (the section's (u_r, u_z) -> the 3-D nodes' displacement, revolved to their angle);
-  :class:`SectionInput` (the ``u_s`` block, at the 3-D nodes or at axial stations -> the section's nodes).
+  :class:`SectionInput` (the ``u_s`` block, at the 3-D nodes or at axial stations -> the section's nodes), and
+  :class:`PointInput` (the same block -> any 3-D points: the 3-D window's nodes, ``colontwin.mechanics.window``).
 * **Axial** (:func:`axial_interpolation`): the P1 interpolant in z of values at increasing axial nodes (the axial EP,
   ``[ep] mesh_preset = "axial"``, docs/model/coupling.md 'The axial EP').
 
@@ -205,6 +206,29 @@ class SectionInput:
             return self._axial @ block
         self._local[: self.perm.size] = block[self.perm]
         return self._ring(self._local)
+
+
+class PointInput:
+    """The ``u_s`` block -> the 3-D ``points`` ((n, 3), cm): given at the 3-D P1 space ``V3``'s nodes (input order
+    ``perm``), its P1 interpolant at the points (:class:`colontwin.sampling.PointSampler`); given at the increasing
+    axial stations ``u_s_z`` (cm), its P1 interpolant in z at the points' z (exact for the axial EP's field)."""
+
+    def __init__(self, V3, perm: np.ndarray, points: np.ndarray, u_s_z: np.ndarray | None = None):
+        points = np.asarray(points, dtype=float)
+        self.perm = np.asarray(perm)
+        if u_s_z is None:
+            from colontwin.sampling import PointSampler
+
+            self._sample = PointSampler(V3, points)
+            self._local = np.zeros(V3.dofmap.index_map.size_local + V3.dofmap.index_map.num_ghosts)
+        else:
+            self._sample, self._axial = None, axial_interpolation(u_s_z, points[:, 2])
+
+    def __call__(self, block: np.ndarray) -> np.ndarray:
+        if self._sample is None:  # u_s at the axial stations
+            return self._axial @ block
+        self._local[: self.perm.size] = block[self.perm]
+        return self._sample(self._local)
 
 
 class SectionRevolve:

@@ -35,6 +35,42 @@ ERROR_KEYS = ("lame_rel_l2", "lame_peak", "lame_rel_l2_aligned", "lame_shift", "
               "catheter_rel_l2_aligned", "catheter_shift")
 
 
+#: The 3-D window's front written by ``benchmarks/patch_window.py --only report`` (``[mechanics] model = 'window'``):
+#: each mechanical patch scene's window levels against its patch reference, each healthy twin against the section.
+WINDOW_FRONT = Path(__file__).with_name("window_front.json")
+
+
+def window_expected_error(config: Mapping[str, Any], scene: str, path: Path = WINDOW_FRONT) -> dict[str, Any]:
+    """The window front's errors for a run with ``config`` (:func:`configuration`, ``model = 'window'``): the row of
+    ``scene`` at the same window parameters and section cells (relative L2 over the front's samples x 36 sensors of
+    the Lame and the catheter map, of the patch's effect on the Lame map, of the p ratio at the patch centre,
+    against the scene's patch reference), and ``healthy``: the healthy twin at those parameters against the
+    converged section. ``variant`` None where the front has no such row (``note`` says so)."""
+    front = json.loads(path.read_text()) if path.exists() else None
+    if front is None:
+        return {"variant": None, "note": "no window front stored (benchmarks/patch_window.py --only report writes it)"}
+    keys = ("window_cells", "window_mesh_size", "window_aspect", "window_margin", "section_cells")
+    same = [r for r in front["rows"] if all(_same(r[k], config.get(k)) for k in keys)]
+    twin = [h for h in front["healthy"] if all(_same(h[k], config.get(k)) for k in keys)]
+    rows = [r for r in same if r["scene"] == scene]
+    shown = ", ".join(f"{k} = {config.get(k)}" for k in keys)
+    if not rows and not twin:
+        return {"variant": None, "note": f"not measured for this window ({shown}; docs/benchmarks/patch_window.md)"}
+    out = {"variant": (rows or same or twin)[0]["level"], "against": front["reference"], "grid": front["grid"],
+           "covers": front["covers"]}
+    if rows:
+        out.update({k: rows[0][k] for k in ("lame_rel_l2", "catheter_rel_l2", "patch_effect_rel_l2",
+                                              "p_centre_ratio_rel")})
+    else:
+        out["note"] = (f"the patch front has no row of {scene}; its scenes at this window: "
+                       f"{sorted({r['scene'] for r in same}) or 'none'}")
+    if twin:
+        out["healthy"] = {"against": front["healthy_reference"],
+                          **{f"r_max_{h['r_max']:g}": {"lame_rel_l2": h["lame_rel_l2"],
+                                                         "catheter_rel_l2": h["catheter_rel_l2"]} for h in twin}}
+    return out
+
+
 def load_front(path: Path = FRONT) -> dict[str, Any] | None:
     """The stored front (``reference``: its provenance, ``rows``: the variants), None if there is none."""
     return json.loads(path.read_text()) if path.exists() else None
@@ -57,6 +93,8 @@ def expected_error(config: Mapping[str, Any], scene: str = "healthy",
     """The front's errors (relative L2 over sensors x time, peak) of the Lame and the catheter reading for a run
     with ``config`` (:func:`configuration`; missing keys take :data:`KEYS`' values); ``variant`` None when no
     variant of the front matches (then ``note`` says which configuration is unmeasured)."""
+    if config.get("model") == "window":  # the patch scenes' model: its own front
+        return window_expected_error(config, scene)
     front = load_front() if front is None else front
     if front is None:
         return {"variant": None, "note": "no front stored (benchmarks/front_healthy.py writes it)"}

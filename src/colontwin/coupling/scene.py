@@ -61,7 +61,8 @@ def inprocess_components(plan: RunPlan, scene: Scene, geometry=None) -> tuple[li
     components read); returns (steppers, geometry)."""
     from colontwin.coupling.inprocess import ComponentStepper
     from colontwin.twin.axial import u_s_stations
-    from colontwin.twin.components import LumenComponent, MechanicsComponent
+    from colontwin.twin.baked import mechanics_class
+    from colontwin.twin.components import LumenComponent
     from colontwin.twin.names import LABELS
     from colontwin.twin.specs import run_geometry
     from colontwin.twin.transfer import ep_component
@@ -69,16 +70,14 @@ def inprocess_components(plan: RunPlan, scene: Scene, geometry=None) -> tuple[li
     geo = geometry if geometry is not None else run_geometry(plan, scene)
     plan.check_length(geo.length, f"the {plan.preset!r} mesh")
     z = np.array(plan.sensor_z)
-    mechanics_class = MechanicsComponent
-    if plan.mechanics_model == "axisymmetric":  # the (r, z) section model (scenes without a patch)
-        from colontwin.twin.section import AxisymmetricMechanicsComponent as mechanics_class
+    mechanics = mechanics_class(plan.mechanics_model)  # 3-D, the (r, z) section or the section with the window
     z_profile = np.array(plan.z_profile) if plan.has_lumen else None
     axial = u_s_stations(plan, geo.length)  # u_s at the axial EP's nodes (None: at the 3-D mesh's nodes)
     mech_kw = {} if axial is None else {"u_s_z": axial}
     made = {"ColonEP": lambda: ep_component(plan, scene, geo, patch_enabled=scene.patch.patch_enabled,
                                             warmup=plan.warmup, sensor_z=z),
-            "ColonMechanics": lambda: mechanics_class(geo, scene.mechanics_params(), sensor_z=z,
-                                                      z_profile=z_profile, lumen_load=plan.two_way, **mech_kw),
+            "ColonMechanics": lambda: mechanics(geo, scene.mechanics_params(), sensor_z=z,
+                                                z_profile=z_profile, lumen_load=plan.two_way, **mech_kw),
             "ColonLumen": lambda: LumenComponent(geo.length, geo.inner_radius, scene.section("lumen").as_dict(),
                                                  sensor_z=z)}
     steppers: list = []

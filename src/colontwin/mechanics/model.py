@@ -34,7 +34,7 @@ from colontwin.mechanics.active_strain import active_deformation_gradient
 from colontwin.mechanics.energy import FAMILIES, Material, cauchy, fibre_directions, first_piola
 from colontwin.mechanics.forms import residual_forms, stabilisation
 from colontwin.mpi import global_max, global_min
-from colontwin.parameters import MECHANICS, PATCH, resolve
+from colontwin.parameters import MECHANICS, PATCH, WINDOW_KEYS, resolve
 
 ENDS = ("roller", "clamped", "free", "none")
 
@@ -76,7 +76,7 @@ def constant_names() -> list[str]:
 
 
 #: Numeric parameters that select the compiled forms (no ``fem.Constant``; fixed at construction).
-FORM_SELECTORS = ("quadrature_degree", "fibre_switch_width", "section_cells")
+FORM_SELECTORS = ("quadrature_degree", "fibre_switch_width", "section_cells", *WINDOW_KEYS)
 
 
 class MechanicsModel:

@@ -14,6 +14,9 @@ What the window misses is the patch's effect on the tube outside it; it is small
 the patch's decay length, which :func:`colontwin.mechanics.window` users measure by growing the window
 (benchmarks/mech_window.py). The readings: the rings inside the window read the 3-D wall, the others the section.
 
+The twin's mechanics model ``[mechanics] model = "window"`` is :class:`colontwin.twin.window.WindowMechanicsComponent`
+on this class: its state (:meth:`SectionWindow.get_state`), parameter updates and the lumen's load act on both solvers.
+
 Serial only: the transfers between the two solvers act on whole arrays (a ValueError on more than one rank).
 Units: cm, kPa; z is the tube's axial coordinate (the window's mesh is local, z - z_a).
 """
@@ -27,7 +30,41 @@ import dolfinx_solver  # noqa: F401  (must precede dolfinx / petsc4py)
 import numpy as np
 from dolfinx import fem
 
-__all__ = ["SectionWindow"]
+from colontwin.manometry.sensor_interface import WallSensors
+
+__all__ = ["SectionWindow", "WindowSensors"]
+
+
+class WindowSensors(WallSensors):
+    """The wall's readings at ``z`` (cm, tube coordinates) of a :class:`SectionWindow` ``sw``: the window's rings
+    (:class:`colontwin.manometry.sensors.RingSensors`) at the z strictly inside (z_a, z_b), the section's
+    (:class:`colontwin.manometry.sensors.AxisymmetricSensors`) elsewhere; ``inside`` (bool per z). Built with both
+    solvers at rest (the rest-state zeroing of :meth:`r_profile`)."""
+
+    def __init__(self, sw: "SectionWindow", z: np.ndarray):
+        from colontwin.manometry.sensors import AxisymmetricSensors, RingSensors
+
+        self.z = np.asarray(z, dtype=float)
+        self.r_ref = (sw.r_inner, sw.r_outer)
+        self.inside = (self.z > sw.z_a) & (self.z < sw.z_b)
+        self.section = AxisymmetricSensors(sw.section, self.z)
+        self.window = (RingSensors(sw.window, self.z[self.inside] - sw.z_a, sw.r_inner, sw.r_outer)
+                       if self.inside.any() else None)
+        self._zero()
+
+    def _merge(self, outside: np.ndarray, inside) -> np.ndarray:
+        out = np.array(outside, dtype=float)
+        if self.window is not None:
+            out[self.inside] = inside
+        return out
+
+    def radii(self) -> tuple[np.ndarray, np.ndarray]:
+        ri, ro = self.section.radii()
+        wi, wo = self.window.radii() if self.window is not None else (None, None)
+        return self._merge(ri, wi), self._merge(ro, wo)
+
+    def sigma_c(self) -> np.ndarray:
+        return self._merge(self.section.sigma_c(), self.window.sigma_c() if self.window is not None else None)
 
 
 class SectionWindow:
@@ -39,12 +76,13 @@ class SectionWindow:
     ``aspect``, ``patch_mesh_size`` (default ``mesh_size``: no extra refinement at the patch): the window's layered
     mesh (``colontwin.geometry_layered.build_layered``; ``cell``: 'hexahedron' or 'tetrahedron');
     ``section_cells``: the section's cells through the wall (square cells along z). ``solver_kw`` goes to both
-    solvers (``solver``, ``quadrature_degree``, ...)."""
+    solvers (``solver``, ``quadrature_degree``, ...); ``lumen_load``: both carry the lumen's pressure profile
+    (:meth:`set_lumen_pressure`)."""
 
     def __init__(self, params: Mapping, patch, *, window: tuple[float, float], sensor_z: np.ndarray,
                  length: float = 50.0, inner_radius: float = 2.5, wall_thickness: float = 0.5,
                  mesh_size: float = 0.125, n_r: int = 4, aspect: float = 4.0, patch_mesh_size: float | None = None,
-                 section_cells: int = 4, cell: str = "tetrahedron",
+                 section_cells: int = 4, cell: str = "tetrahedron", lumen_load: bool = False,
                  cache_dir=None, **solver_kw):
         from dataclasses import replace
 
@@ -52,7 +90,6 @@ class SectionWindow:
 
         from colontwin.geometry import TAGS
         from colontwin.geometry_layered import build_layered
-        from colontwin.manometry.sensors import AxisymmetricSensors, RingSensors
         from colontwin.mechanics.axisymmetric import AxisymmetricSolver
         from colontwin.mechanics.solver import MechanicsSolver
         from colontwin.transfer import SectionRevolve
@@ -66,7 +103,9 @@ class SectionWindow:
             raise ValueError(f"the patch (z = {patch.center_z} +- {patch.r_max} cm) must lie inside the window {window}")
         self.z_a, self.z_b, self.length = z_a, z_b, float(length)
         ri, ro = float(inner_radius), float(inner_radius) + float(wall_thickness)
+        self.r_inner, self.r_outer = ri, ro
         params = dict(params)
+        solver_kw["lumen_load"] = bool(lumen_load)
         self.section = AxisymmetricSolver({**params, "patch_enabled": False}, r_inner=ri, r_outer=ro,
                                           length=self.length, n_r=int(section_cells), **solver_kw)
         local = None if patch is None else replace(patch, center_z=patch.center_z - z_a)
@@ -108,18 +147,24 @@ class SectionWindow:
         self.z_section = self.section.nodes()[:, 1]
         self.x_window = self.window.model.V_us.tabulate_dof_coordinates() + offset  # tube coordinates (cm)
         self.z_window = self.x_window[:, 2]
-        z = np.asarray(sensor_z, dtype=float)
-        self.sensor_z = z
-        self.inside = (z > z_a) & (z < z_b)
-        self.section_sensors = AxisymmetricSensors(self.section, z)
-        self.window_sensors = RingSensors(self.window, z[self.inside] - z_a, ri, ro)
+        self.sensor_z = np.asarray(sensor_z, dtype=float)
+        self.sensors = WindowSensors(self, self.sensor_z)
+        self.inside = self.sensors.inside
+        self.section_sensors = self.sensors.section
 
     def solve(self, u_s_of_z, u_s_of_x=None) -> tuple:
         """Both solves for the SMC potential ``u_s_of_z`` (a callable of z in cm, vectorised; dimensionless):
         the section, then the window with the section's displacement on its ends. ``u_s_of_x`` (a callable of
         (n, 3) points in tube coordinates, cm): the window's own u_s where it is not axisymmetric (a 3-D EP
         around a patch); default ``u_s_of_z`` at the points' z. Returns both SolveReports."""
-        first = self.section.solve(u_s_of_z(self.z_section))
+        return self.solve_values(u_s_of_z(self.z_section),
+                                 u_s_of_z(self.z_window) if u_s_of_x is None else u_s_of_x(self.x_window))
+
+    def solve_values(self, u_s_section: np.ndarray, u_s_window: np.ndarray) -> tuple:
+        """:meth:`solve` for u_s given at the section's P1 nodes (``z_section``) and at the window's
+        (``x_window``): the section, then the window. Returns both SolveReports. A Newton failure of either raises
+        :class:`colontwin.mechanics.MechanicsSolveError` (restore a :meth:`get_state` to retry)."""
+        first = self.section.solve(u_s_section)
         sec, win = self.section.model, self.window.model
         self._du.x.array[:] = sec.u.x.array - self._sec_u
         self._dp.x.array[:] = sec.p.x.array - self._sec_p
@@ -131,19 +176,36 @@ class SectionWindow:
         arr = self._g.x.array.reshape(-1, self._bs)
         arr[self._end_dofs] = values
         self._g.x.scatter_forward()
-        second = self.window.solve(u_s_of_z(self.z_window) if u_s_of_x is None else u_s_of_x(self.x_window))
+        second = self.window.solve(u_s_window)
         return first, second
 
     def measure(self) -> dict:
         """The readings at ``sensor_z``: the window's rings inside the window, the section outside (p_sensor kPa,
         r_inner, r_outer cm, sigma_c kPa), and ``inside`` (bool per sensor)."""
-        out = self.section_sensors.measure()
-        win = self.window_sensors.measure()
-        out = {k: np.array(v, dtype=float) for k, v in out.items()}
-        for k, v in win.items():
-            out[k][self.inside] = v
-        out["inside"] = self.inside.copy()
-        return out
+        return {**self.sensors.measure(), "inside": self.inside.copy()}
+
+    def set_lumen_pressure(self, z_profile, p_profile) -> None:
+        """The lumen's pressure ``p_profile`` (kPa) at the stations ``z_profile`` (cm, tube coordinates) on both
+        solvers' inner surfaces (built with ``lumen_load``): linear in the reference z between the stations."""
+        z = np.asarray(z_profile, dtype=float)
+        self.section.model.set_lumen_pressure(z, p_profile)
+        self.window.model.set_lumen_pressure(z - self.z_a, p_profile)
+
+    def update_params(self, values: Mapping) -> None:
+        """New parameter values on both solvers (the section keeps its patch disabled)."""
+        self.section.update_params({**dict(values), "patch_enabled": False})
+        self.window.update_params(dict(values))
+
+    def get_state(self) -> dict:
+        """Both solvers' states and the section's state the window's next start is measured from."""
+        return {"section": self.section.get_state(), "window": self.window.get_state(),
+                "sec_u": self._sec_u.copy(), "sec_p": self._sec_p.copy()}
+
+    def set_state(self, state: dict) -> None:
+        """Restore a state from :meth:`get_state` (both solvers warm-start from it)."""
+        self.section.set_state(state["section"])
+        self.window.set_state(state["window"])
+        self._sec_u, self._sec_p = (np.array(state[k], dtype=float) for k in ("sec_u", "sec_p"))
 
     def close(self) -> None:
         for s in (self.section, self.window):

@@ -170,9 +170,17 @@ class Scene:
             what = "patch.patch_enabled" if self.patch.patch_enabled else "ep.mechano_electric_feedback"
             raise SceneError(f"scene {self.name}: mechanics.model = 'axisymmetric' is the (r, z) model of a tube "
                              f"without a patch and without feedback: set {what} = false")
-        if self.mechanics.model == "axisymmetric" and run.fmu_ranks > 1:
-            raise SceneError(f"scene {self.name}: mechanics.model = 'axisymmetric' (the (r, z) section) runs on one "
-                             f"rank: set run.fmu_ranks = 1 (it is {run.fmu_ranks})")
+        if self.mechanics.model in ("axisymmetric", "window") and run.fmu_ranks > 1:
+            raise SceneError(f"scene {self.name}: mechanics.model = {self.mechanics.model!r} (the (r, z) section) runs "
+                             f"on one rank: set run.fmu_ranks = 1 (it is {run.fmu_ranks})")
+        if self.mechanics.model == "window" and run.mode != "ep_only":
+            from colontwin.scenes.plan import TUBE_LENGTH
+            from colontwin.twin.window import window_bounds
+
+            try:
+                window_bounds(self.patch_spec(), float(self.mechanics.window_margin), TUBE_LENGTH)
+            except ValueError as exc:
+                raise SceneError(f"scene {self.name}: mechanics.model = 'window': {exc}") from None
         if run.mode == "ep_only" and bool(self.ep.mechano_electric_feedback):
             where = [self.origin(s, k) for s, k in (("run", "mode"), ("ep", "mechano_electric_feedback"))]
             where = ["scene file" if w == self.source else w or "default" for w in where]

@@ -11,6 +11,7 @@ import hashlib
 import json
 from typing import Any
 
+from colontwin.parameters import WINDOW_KEYS
 from colontwin.scenes.studies import STUDIES
 
 #: scene settings that do not change the maps of the window a front compares (bookkeeping, the window's length)
@@ -39,12 +40,17 @@ def settings_key(scene, preset: str, ep_preset: str | None = None) -> str:
         values = dict(section.as_dict())
         for k in NOT_IN_KEY.get(name, ()):
             values.pop(k, None)
+        if name == "mechanics" and values.get("model") != "window":  # only the window model reads them
+            for k in WINDOW_KEYS:
+                values.pop(k, None)
         data[name] = values
     ep_mesh, mech_mesh = _ep_mesh(scene, preset, ep_preset), preset
     if ep_mesh == "axial":
         ep_mesh = f"axial/{int(scene.ep.axial_cells)}"
         if scene.mechanics.model == "axisymmetric":  # no 3-D mesh reaches the maps: it only carries the fields
             mech_mesh = "section"
+    if scene.mechanics.model == "window":  # the section and the window's own mesh (its keys are in [mechanics])
+        mech_mesh = "window"
     data["meshes"] = {"mechanics": mech_mesh, "ep": ep_mesh}
     text = json.dumps(data, sort_keys=True, default=repr)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
@@ -55,6 +61,8 @@ def configuration(scene, preset: str, ep_preset: str | None = None) -> dict[str,
     tells apart (``colontwin.coupling.expected.KEYS``): what a run states in its summary."""
     m = scene.mechanics.as_dict()
     return {"preset": preset, "ep_preset": _ep_mesh(scene, preset, ep_preset), "element": m["element"],
-            "model": m["model"], "section_cells": int(m["section_cells"]) if m["model"] == "axisymmetric" else None,
+            "model": m["model"],
+            "section_cells": int(m["section_cells"]) if m["model"] in ("axisymmetric", "window") else None,
+            **({k: m[k] for k in WINDOW_KEYS} if m["model"] == "window" else {}),
             "H": float(scene.run.H), "ep_dt": float(scene.ep.dt), "ep_scheme": scene.ep.scheme, "solver": m["solver"],
             "settings_key": settings_key(scene, preset, ep_preset)}

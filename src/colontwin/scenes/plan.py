@@ -44,8 +44,8 @@ class RunPlan:
     ep_preset: str | None  # ColonEP's own mesh when it is not the run's ('axial': the axial EP), else None
     ep_mesh_preset: str  # the scene's [ep] mesh_preset as written ('same', a preset, 'axial')
     ep_axial_cells: int  # the axial EP's cells (0: a 3-D EP mesh)
-    u_s_axial: bool  # u_s is exchanged at the axial EP's nodes (the axial EP with the section mechanics)
-    mechanics_model: str  # 'full' (3-D) or 'axisymmetric' (the (r, z) section)
+    u_s_axial: bool  # u_s is exchanged at the axial EP's nodes (the axial EP with the section or the window)
+    mechanics_model: str  # 'full' (3-D), 'axisymmetric' (the (r, z) section) or 'window' (the section + 3-D window)
     lumen_coupling: str  # 'off', 'one_way' or 'two_way', as the run couples the lumen
     n_profile: int  # lumen stations (0: no lumen)
     H: float  # communication step (s)
@@ -221,7 +221,7 @@ def resolve_plan(scene, preset: str = "quick", *, t_end: float | None = None,
         scene=scene.name, mode=mode, components=components, links=_links(scene, components, coupling),
         parameters=_frozen(_parameters(scene)), preset=run_mesh, ep_preset=ep_own,
         ep_mesh_preset=str(scene.ep.mesh_preset), ep_axial_cells=int(scene.ep.axial_cells) if axial else 0,
-        u_s_axial=axial and model == "axisymmetric", mechanics_model=model, lumen_coupling=coupling,
+        u_s_axial=axial and model in ("axisymmetric", "window"), mechanics_model=model, lumen_coupling=coupling,
         n_profile=n_profile, H=float(run.H), t_end=float(run.t_end if t_end is None else t_end),
         warmup=float(run.warmup), ep_dt=float(scene.ep.dt), max_halvings=int(run.max_halvings),
         checkpoint_every=int(run.checkpoint_every), fmu_ranks=int(run.fmu_ranks), length=float(length),

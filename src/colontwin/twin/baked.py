@@ -124,19 +124,39 @@ def mechanics_component(comm=None, buffers: Mapping[str, np.ndarray] | None = No
                         params: Mapping[str, Any], sensor_z, z_profile=None, lumen_load: bool = False,
                         u_s_z=None):
     """ColonMechanics' factory: :class:`colontwin.twin.components.MechanicsComponent` on the mesh ``msh``, or with
-    ``params['model'] = 'axisymmetric'`` :class:`colontwin.twin.section.AxisymmetricMechanicsComponent` on the
-    (r, z) section of its tube (the same blocks at ``msh``'s nodes, u_s at the axial stations ``u_s_z`` when given;
+    ``params['model']`` 'axisymmetric' or 'window' (:func:`mechanics_class`) the (r, z) section of its tube (with the
+    3-D window around its patch; the same blocks at ``msh``'s nodes, u_s at the axial stations ``u_s_z`` when given;
     one rank)."""
     from colontwin.twin.components import MechanicsComponent
 
     kw = {"sensor_z": np.asarray(sensor_z, dtype=float), "lumen_load": bool(lumen_load), "buffers": buffers,
           "z_profile": None if z_profile is None else np.asarray(z_profile, dtype=float)}
-    if dict(params).get("model", "full") == "axisymmetric":
+    model = dict(params).get("model", "full")
+    if model in SERIAL_MODELS:
+        if comm is not None and comm.size > 1:
+            raise ValueError(f"ColonMechanics with model = {model!r} runs on one rank (ranks = 1): the (r, z) "
+                             "section is serial")
+        return mechanics_class(model)(load_geometry(msh), dict(params), **kw,
+                                      u_s_z=None if u_s_z is None else np.asarray(u_s_z, dtype=float))
+    return MechanicsComponent(load_geometry(msh, comm), dict(params), **kw)
+
+
+#: the mechanics models on one rank (they hold the (r, z) section)
+SERIAL_MODELS = ("axisymmetric", "window")
+
+
+def mechanics_class(model: str):
+    """The mechanics block component class of ``[mechanics] model``: 'full' MechanicsComponent (3-D),
+    'axisymmetric' the (r, z) section's (:mod:`colontwin.twin.section`), 'window' the section with the 3-D window
+    around the patch (:mod:`colontwin.twin.window`)."""
+    if model == "axisymmetric":
         from colontwin.twin.section import AxisymmetricMechanicsComponent
 
-        if comm is not None and comm.size > 1:
-            raise ValueError("ColonMechanics with model = 'axisymmetric' runs on one rank (ranks = 1): the (r, z) "
-                             "section is serial")
-        return AxisymmetricMechanicsComponent(load_geometry(msh), dict(params), **kw,
-                                              u_s_z=None if u_s_z is None else np.asarray(u_s_z, dtype=float))
-    return MechanicsComponent(load_geometry(msh, comm), dict(params), **kw)
+        return AxisymmetricMechanicsComponent
+    if model == "window":
+        from colontwin.twin.window import WindowMechanicsComponent
+
+        return WindowMechanicsComponent
+    from colontwin.twin.components import MechanicsComponent
+
+    return MechanicsComponent

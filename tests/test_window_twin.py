@@ -1,0 +1,123 @@
+"""The 3-D window as the twin's mechanics model (``[mechanics] model = "window"``, colontwin.twin.window): the patch
+scenes resolve to it with the axial EP; its lumen load is the follower pressure on both solvers (a uniform lumen
+pressure q equals p0 + q); a restored state steps again to the same outputs; u_s reaches the window's nodes exactly
+where it is linear. FMU equals component: tests/test_colon_fmus.py."""
+
+from __future__ import annotations
+
+import dolfinx_solver  # noqa: F401
+
+import numpy as np
+import pytest
+
+from colontwin import scenes
+from colontwin.errors import SceneError
+
+#: the window's coarsest level: 2 layers, 0.5 cm along z, 1 cm around (the patch scenes default to 6, 0.125, 8)
+COARSE = {"window_cells": 2, "window_mesh_size": 0.5, "window_aspect": 2.0}
+Q = 0.2  # kPa
+
+
+@pytest.fixture(scope="module")
+def component():
+    from colontwin.geometry import build_preset
+    from colontwin.lumen import cell_centres
+    from colontwin.manometry import sensor_z
+    from colontwin.twin.axial import axial_nodes
+    from colontwin.twin.window import WindowMechanicsComponent
+
+    scene = scenes.load("stiff_patch", {"mechanics": COARSE})
+    geo = build_preset("quick", patch=scene.patch_spec())
+    z_s = axial_nodes(geo.length, 400)
+    comp = WindowMechanicsComponent(geo, scene.mechanics_params(), sensor_z=sensor_z(geo.length),
+                                    z_profile=cell_centres(geo.length, 50), lumen_load=True, u_s_z=z_s)
+    comp.initialize()
+    yield comp, z_s, geo
+    comp.close()
+
+
+def _outputs(comp) -> dict:
+    return {k: comp.blocks[k].copy() for k in ("p_sensor", "r_inner", "r_outer", "r_profile", "displacement")}
+
+
+def test_uniform_lumen_pressure_is_p0(component):
+    comp, z_s, _ = component
+    comp.blocks["u_s"][:] = 0.0
+    comp.blocks["p_lumen_profile"][:] = Q
+    comp.step(0.0, 0.05)
+    loaded = _outputs(comp)
+    assert loaded["r_inner"].min() > 2.5 + 1e-3  # the pressure inflates the whole tube, the window's rings too
+    comp.blocks["p_lumen_profile"][:] = 0.0
+    p0 = float(comp.mech.window.p0)
+    comp.update_params({"p0": p0 + Q})
+    comp.step(0.05, 0.05)
+    for name, value in _outputs(comp).items():
+        assert np.abs(value - loaded[name]).max() <= 1e-7 * max(1.0, np.abs(value).max()), name
+    comp.update_params({"p0": p0})
+
+
+def test_restored_state_steps_to_the_same_outputs(component):
+    comp, z_s, geo = component
+    comp.blocks["p_lumen_profile"][:] = 0.0
+    comp.blocks["u_s"][:] = 0.8 * np.exp(-((z_s - 24.0) / 3.0) ** 2)  # a contraction ring over the patch
+    comp.step(0.1, 0.05)
+    state, first = comp.get_state(), _outputs(comp)
+    inside = comp.sensors.inside
+    assert inside.sum() >= 5 and np.all(first["r_inner"][inside].min() < 2.4)
+    wave = 0.8 * np.exp(-((z_s - 27.0) / 3.0) ** 2)
+    comp.blocks["u_s"][:] = wave
+    comp.step(0.15, 0.05)
+    moved = _outputs(comp)
+    comp.set_state(state)
+    assert all(np.array_equal(comp.blocks[k], v) for k, v in first.items())  # set_state republishes exactly
+    comp.blocks["u_s"][:] = wave
+    comp.step(0.15, 0.05)
+    for name, value in _outputs(comp).items():
+        assert np.abs(value - moved[name]).max() <= 1e-7 * max(1.0, np.abs(value).max()), name
+
+
+def test_point_input_is_exact_for_a_linear_field(component):
+    from dolfinx import fem
+
+    from colontwin.transfer import PointInput, node_permutation
+
+    comp, z_s, geo = component
+    V3 = fem.functionspace(geo.mesh, ("Lagrange", 1))
+    n = V3.dofmap.index_map.size_local
+    perm = node_permutation(V3, n)
+    x = V3.tabulate_dof_coordinates()[:n]
+    block = np.empty(n)
+    block[perm] = 0.02 * x[:, 2] + 0.1 * x[:, 0]  # linear in the reference coordinates
+    points = comp.mech.x_window[::7]
+    if geo.geometry_order == 1:
+        got = PointInput(V3, perm, points)(block)
+        assert np.abs(got - (0.02 * points[:, 2] + 0.1 * points[:, 0])).max() < 1e-10
+    axial = PointInput(V3, perm, points, z_s)(0.02 * z_s)
+    assert np.abs(axial - 0.02 * points[:, 2]).max() < 1e-12
+
+
+def test_the_patch_scenes_resolve_to_the_window_on_the_axial_ep():
+    for name in ("stiff_patch", "soft_patch", "stiff_patch_r2", "soft_patch_r2", "healthy_window"):
+        plan = scenes.resolve_plan(scenes.load(name), "quick")
+        assert (plan.mechanics_model, plan.ep_preset, plan.u_s_axial) == ("window", "axial", True), name
+        assert plan.configuration["window_cells"] == 6 and plan.configuration["section_cells"] == 4
+    with pytest.raises(SceneError, match="runs on one rank"):
+        scenes.load("stiff_patch", {"run": {"fmu_ranks": 2}})
+    with pytest.raises(SceneError, match="outside the tube"):
+        scenes.load("stiff_patch", {"mechanics": {"window_margin": 30.0}})
+    with pytest.raises(SceneError, match="depends on z alone"):  # a non-cellularized patch needs a 3-D EP
+        scenes.resolve_plan(scenes.load("non_cellularized", {"mechanics": {"model": "window"},
+                                                             "ep": {"mesh_preset": "axial"}}), "quick")
+
+
+def test_a_window_run_states_the_patch_front_error():
+    from colontwin.coupling.expected import expected_error, load_front
+
+    plan = scenes.resolve_plan(scenes.load("stiff_patch"), "quick")
+    e = expected_error(plan.configuration, "stiff_patch")
+    assert e["variant"] == "layers6" and "layers6-z" in e["against"] and "not H" in e["covers"]
+    assert 0 < e["lame_rel_l2"] < 0.05 and 0 < e["patch_effect_rel_l2"] < 0.05  # the front's 5 % target
+    assert 0 < e["healthy"]["r_max_3"]["lame_rel_l2"] < 0.05  # the healthy twin against the converged section
+    other = expected_error({**plan.configuration, "window_cells": 3}, "stiff_patch")
+    assert other["variant"] is None and "not measured" in other["note"]
+    assert load_front() is not None  # the healthy front is untouched
