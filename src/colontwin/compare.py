@@ -104,7 +104,9 @@ def _model_differs(summary: dict[str, Any], ref: dict[str, Any]) -> str:
     a, b = summary.get("configuration"), ref.get("configuration")
     if not a or not b:
         return ""
-    keys = [k for k in ("model", "section_cells", "ep_preset", "ep_dt") if a.get(k) != b.get(k)]
+    from colontwin.parameters import WINDOW_KEYS
+
+    keys = [k for k in ("model", "section_cells", *WINDOW_KEYS, "ep_preset", "ep_dt") if a.get(k) != b.get(k)]
     return "another " + ", ".join(f"{k} ({a.get(k)} vs {b.get(k)})" for k in keys) if keys else ""
 
 
@@ -166,7 +168,8 @@ def compare_runs(args: list[str], reading: str = "catheter", out: str | Path = "
             differ = _model_differs(r.reading.summary, ref.reading.summary)
             if differ:
                 log.warning("%s: %s than the reference %s: its patch effect mixes in the discretisation (compare "
-                            "with healthy_3d on the same preset)", r.label, differ, ref.label)
+                            "with the healthy run of its model: healthy_window for the window, healthy_3d on the "
+                            "same preset for the full 3-D)", r.label, differ, ref.label)
             r.effect = metrics.patch_effect(z, r.p, ref.p, r.patch["center_z"], r.patch["r_max"], polarity=pol)
     t_grid, maps, interpolated = _common_maps(runs)
     out = Path(out)

@@ -1,0 +1,146 @@
+"""The mechanical patch scenes run through the twin (the FMI master, `colontwin run`) on their default model, the 3-D
+window, beside their healthy run: the paper's patch studies as the twin reports them (issue 20, item 5).
+
+    python benchmarks/patch_twin.py                  # run each scene (its own process, one at a time), report
+    python benchmarks/patch_twin.py --only report    # the doc part from the stored outputs
+    python benchmarks/patch_twin.py --t-end 60 --H 0.05 --scenes stiff_patch   # the scenes' own settings
+
+Each run is `colontwin run SCENE --preset quick --t-end T --H H` (the FMUs, the axial EP after the cached 550 s
+warm-up, the window at its default level, the one-way lumen); the healthy run of a patch scene is `healthy_window`
+(the same tube, window and settings, the patch's material the host's). `--preset` only carries the displacement
+field (the axial EP and the window do not read it). With one-way coupling and the axial EP, the wall is quasi-static
+in the EP's u_s, so H samples the Lame map and does not change it; the catheter reading depends on H through the
+lumen's wall rate (the healthy front: 8 % at H = 0.1 s, 2.6 % at 0.05 s, docs/benchmarks.md). The patch effect of
+each reading: `colontwin compare` (colontwin.manometry.metrics.patch_effect) of the scene against its healthy run
+(the first row, the start-up step, dropped). Outputs: benchmarks/patch_twin_outputs/<scene>/ (the run folders) and
+compare-<reading>/; the doc part docs/benchmarks/patch_twin.md and its figure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+OUT = HERE / "patch_twin_outputs"
+HEALTHY = "healthy_window"
+#: the scenes with their healthy run's overrides, and what the paper states for each (Figs 6, 8)
+SCENES = {"stiff_patch": ((), "p: ~5 -> > 7 kPa over the patch (Fig. 6)"),
+          "soft_patch": ((), "p: ~5 -> < 3 kPa over the patch (Fig. 8)"),
+          "stiff_patch_r2": (("geometry.r_max=2",), "p: ~5 -> > 7 kPa over the patch (Fig. 6)"),
+          "soft_patch_r2": (("geometry.r_max=2",), "p: ~5 -> < 3 kPa over the patch (Fig. 8)")}
+
+
+def _healthy_label(sets: tuple[str, ...]) -> str:
+    return HEALTHY + "".join(f",{s.split('.')[-1]}" for s in sets)
+
+
+def run(label: str, scene: str, sets: tuple[str, ...], t_end: float, H: float) -> None:
+    out = OUT / label
+    summary = out / "summary.json"
+    if summary.exists() and json.loads(summary.read_text()).get("status") == "ok":
+        return
+    cmd = [str(ROOT / ".venv" / "bin" / "colontwin"), "run", scene, "--preset", "quick", "--t-end", f"{t_end:g}",
+           "--H", f"{H:g}", "--out", str(out), "--no-progress", *[a for s in sets for a in ("--set", s)]]
+    OUT.mkdir(exist_ok=True)
+    with open(OUT / f"{label}.log", "w") as log:
+        subprocess.run(cmd, check=True, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT)
+
+
+def _radius_drop(folder: Path, centre: float, r_max: float) -> float:
+    """The largest inward displacement (cm) of the inner wall over the sensors within the patch's axial extent."""
+    data = np.loadtxt(folder / "radii.csv", delimiter=",", skiprows=1, ndmin=2)
+    summary = json.loads((folder / "summary.json").read_text())
+    z = np.array(summary["sensor_z_cm"])
+    near = np.abs(z - centre) <= r_max
+    r_inner = data[1:, 1:1 + z.size]  # the first row (t = H, the start-up step) dropped, as compare does
+    return float(2.5 - r_inner[:, near].min())
+
+
+def report() -> None:
+    from report import machine, write_part
+
+    from colontwin.compare import compare_runs
+
+    rows = ["| scene | healthy run | rows (t s) | wall (s) | mechanics per step (s) | Lame peak ratio | Lame gap (kPa) "
+            "| catheter peak ratio | catheter gap (kPa) | inner wall's largest inward displacement near the patch "
+            "(cm): healthy -> patch | CV (cm/s): healthy -> patch | the paper |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    figures = []
+    for scene, (sets, paper) in SCENES.items():
+        healthy = _healthy_label(sets)
+        if not all((OUT / x / "summary.json").exists() for x in (scene, healthy)):
+            continue
+        res = {}
+        for reading in ("lame", "catheter"):
+            res[reading] = compare_runs([str(OUT / healthy), str(OUT / scene)], reading, OUT / f"compare-{scene}-{reading}")
+        s = json.loads((OUT / scene / "summary.json").read_text())
+        steps = max(1, int(s["steps"]["mechanics_solves"]))
+        eff = {k: v["runs"][1]["patch_effect"] for k, v in res.items()}
+        cv = [res["lame"]["runs"][i]["metrics"].get("velocity_cm_s") for i in (0, 1)]
+        patch = res["lame"]["runs"][1]["patch"]
+        drops = [_radius_drop(OUT / x, patch["center_z"], patch["r_max"]) for x in (healthy, scene)]
+        t = res["lame"]["t_range_s"]
+        rows.append(f"| {scene} | {healthy} | {res['lame']['runs'][1]['rows']} ({t[0]:g}-{t[1]:g}) | {s['wall_s']:.0f} "
+                    f"| {s['timings']['mechanics_s'] / steps:.1f} | {eff['lame']['peak_ratio']:.3f} "
+                    f"| {eff['lame']['gap_depth_kPa']:.4f} | {eff['catheter']['peak_ratio']:.3f} "
+                    f"| {eff['catheter']['gap_depth_kPa']:.4f} | {drops[0]:.4f} -> {drops[1]:.4f} "
+                    f"| {_num(cv[0])} -> {_num(cv[1])} | {paper} |")
+        fig = ROOT / "docs" / "figures" / f"patch_twin_{scene}.png"
+        shutil.copy2(OUT / f"compare-{scene}-lame" / "compare.png", fig)
+        figures.append(f"![{scene} against {healthy}, Lame reading](../figures/{fig.name})")
+    if len(rows) == 2:
+        return
+    text = f"""# The patch scenes through the twin (the 3-D window)
+
+Generated by `benchmarks/patch_twin.py` ({machine()}). {__doc__.split(chr(10) + chr(10))[2]}
+
+{chr(10).join(rows)}
+
+Peak ratio: the largest rise above baseline at the sensors within the patch's axial extent over the healthy run's;
+gap: the largest drop of that amplitude within 2 r_max of the patch centre (negative: a rise), both
+`colontwin compare`'s (compare-<scene>-<reading>/compare.json); CV: the mean velocity of the detected events.
+Mechanics per step: the run's mechanics time over its solves (the window and the section; the runs of one table
+may have run side by side on the 2 cores).
+
+{chr(10).join(figures)}
+
+**Reading the table.** The four patches are mechanical (cellularized): the EP, and so the CV, is the healthy one's.
+The Lame reading over the patch is where a stiff patch shows (its wall carries more of the hoop load); the
+catheter reads the lumen's pressure, set by the ring-mean inner radius, which a patch covering a third of the
+circumference barely changes. The paper's figures show the mechanics' hydrostatic pressure p over the patch (~5 ->
+> 7 kPa stiff, ~5 -> < 3 kPa soft); docs/benchmarks/patch_window.md reads p at the patch's centre on the same
+window (x1.28 stiff, x0.45 soft, at ~10x lower magnitudes: the documented Lame-peak gap, not tuned).
+"""
+    write_part("patch_twin", text)
+
+
+def _num(x) -> str:
+    return "-" if x is None or not np.isfinite(x) else f"{x:.2f}"
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split(chr(10))[0])
+    ap.add_argument("--only", choices=["runs", "report"], default=None)
+    ap.add_argument("--scenes", nargs="+", default=["stiff_patch", "soft_patch"])
+    ap.add_argument("--t-end", type=float, default=20.0)
+    ap.add_argument("--H", type=float, default=0.1)
+    args = ap.parse_args(argv)
+    if args.only in (None, "runs"):
+        for scene in args.scenes:
+            sets = SCENES[scene][0]
+            run(_healthy_label(sets), HEALTHY, sets, args.t_end, args.H)
+            run(scene, scene, (), args.t_end, args.H)
+    if args.only in (None, "report"):
+        sys.path.insert(0, str(HERE))
+        report()
+
+
+if __name__ == "__main__":
+    main()
