@@ -32,7 +32,8 @@ def catheter(run, scene: str) -> np.ndarray:
     from colontwin.lumen.replay import replay
 
     t, r = run["t"], run["r_profile"]
-    out = replay(t[1:], r[1:], r[0], scenes.load(scene).lumen.as_dict(), t0=float(t[0]), refine=8,
+    lumen = {**scenes.load(scene).lumen.as_dict(), "n_profile": r.shape[1]}  # the stations the run recorded
+    out = replay(t[1:], r[1:], r[0], lumen, t0=float(t[0]), refine=8,
                  interpolation="cubic", time_scheme="bdf2")
     return np.vstack([np.zeros((1, out["p_sensor"].shape[1])), out["p_sensor"]])
 
@@ -279,8 +280,9 @@ READING = """**Reading the tables.**
 * *The patch front:* `layers6` is the fastest level within 5 % of the reference in the Lame map, the patch's effect
   on it and the p ratio (0.85 %, 2.7 %, 2.5 % for `stiff_patch`, 0.83 %, 2.2 %, 2.0 % for `soft_patch`); `fine`
   costs more for less, `coarse` is 13-19 % off in the effect. The warm-solve times come from runs paired two at a
-  time on the 2 cores, so they carry ~30 % noise; the ranking does not depend on it. The twin's patch scenes do not
-  default to it yet (the window is not a `[mechanics] model`), so a run does not state this error.
+  time on the 2 cores, so they carry ~30 % noise; the ranking does not depend on it. The twin's mechanical patch
+  scenes default to it (`[mechanics] model = "window"`, docs/model/scenes.md), and a run states these errors for its
+  window (`expected_error`, from src/colontwin/coupling/window_front.json, which this report writes).
 * *What a mechanical patch does to the HRM.* The Lame reading over the patch rises 18 % (stiff) and falls 13 %
   (soft); r_max 2 and 3 read the same there (both patches are 2 cm wide around the tube, r_min, and the sensor over
   the centre reads the ring's mean). The catheter barely sees either patch (peak ratio 0.99 and 1.01): the lumen
@@ -294,11 +296,12 @@ READING = """**Reading the tables.**
   solve (the first, with its factorisations, 2-3 min; `stiff_patch` run alone: 10.6 s, the first 134 s). 60 s of a
   patch scene at H = 0.05 s (the read grid's step, docs/benchmarks/front_healthy.md) is 1200 solves, ~3.5 h: issue
   20's 30 minutes missed ~7x; at the catalogue's H = 0.4 s, 150 solves, ~30 min, but H = 0.2 s is already 12 %
-  (Lame) and 18 % (catheter) off as read (front_healthy). Not run as a twin scene: the window is not yet a
-  `[mechanics] model`.
+  (Lame) and 18 % (catheter) off as read (front_healthy). Through the twin (docs/benchmarks/patch_twin.md): 20 s
+  of stiff_patch at H = 0.1 s in 35 min beside its healthy run on the 2 cores.
 * *Issue 20's targets on the window:* within 5 % of the converged section on the healthy tube in both readings: met
   at `layers6`. 60 s of a patch scene within 5 % of its reference in under 30 min: within 5 %, but ~3.5 h (~7x
-  over), and not run as a scene. 10x faster than `solver = paper`: not measured on the window. Peak memory at most
+  over; through the twin 8.8 s a step alone at H = 0.05 s, ~2.9 h, ~6x: docs/model/mechanics.md). 10x faster
+  than `solver = paper`: docs/benchmarks/window_solvers.md. Peak memory at most
   16 GB: `layers6` 6.4 GB, the reference level 12.9 GB.
 * *Sampling:* 21 samples 0.5 s apart undersample the envelopes (the zig-zag in the figure); the error is common to
   each scene and its healthy twin, so the ratios carry less of it than the maps.
