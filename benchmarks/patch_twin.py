@@ -31,6 +31,7 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 OUT = HERE / "patch_twin_outputs"
 HEALTHY = "healthy_window"
+R_INNER = 2.5  # cm: the rest inner radius of every preset (colontwin.geometry.build_colon's default)
 #: the scenes with their healthy run's overrides, and what the paper states for each (Figs 6, 8)
 SCENES = {"stiff_patch": ((), "p: ~5 -> > 7 kPa over the patch (Fig. 6)"),
           "soft_patch": ((), "p: ~5 -> < 3 kPa over the patch (Fig. 8)"),
@@ -61,7 +62,7 @@ def _radius_drop(folder: Path, centre: float, r_max: float) -> float:
     z = np.array(summary["sensor_z_cm"])
     near = np.abs(z - centre) <= r_max
     r_inner = data[1:, 1:1 + z.size]  # the first row (t = H, the start-up step) dropped, as compare does
-    return float(2.5 - r_inner[:, near].min())
+    return float(R_INNER - r_inner[:, near].min())
 
 
 def report() -> None:

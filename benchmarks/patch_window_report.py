@@ -144,8 +144,12 @@ def window_front(all_ms: dict) -> None:
     out = {"reference": f"benchmarks/reference/<scene>_window ({REFERENCE_LEVEL}: {LEVELS[REFERENCE_LEVEL]})",
            "healthy_reference": f"the converged (r, z) section (n_r = 16, 0.03 cm along z, patch_outputs/{SECTION}.npz)",
            "grid": f"{len(section['t'])} samples 0.5 s apart x 36 sensors (quasi-static, one-way)",
-           "covers": "the window's mesh alone: the EP wave, the samples and the Newton tolerances are the reference's; "
-                     "not H, the EP's time step, the lumen's load or the start-up",
+           "covers": "the window's mesh alone, and of it the axial cell size only: the reference refines the default "
+                     "along z (0.0625 cm) and shares its 6 layers through the wall (8 layers move the default's Lame map "
+                     "0.28 %, the patch effect 1.3-2.1 %), the section outside, the EP wave, the samples and the Newton "
+                     "tolerances; not H, the EP's time step, the lumen's load or the start-up",
+           "largest_error_left": "inside the window the axial cell size; over all 36 sensors the section outside "
+                                 "(the healthy twin against the converged section)",
            "generated_by": "python benchmarks/patch_window.py --only report", "machine": machine(),
            "rows": rows, "healthy": healthy}
     path = HERE.parent / "src" / "colontwin" / "coupling" / "window_front.json"

@@ -63,7 +63,19 @@ def test_restored_state_steps_to_the_same_outputs(component):
     comp.step(0.1, 0.05)
     state, first = comp.get_state(), _outputs(comp)
     inside = comp.sensors.inside
-    assert inside.sum() >= 5 and np.all(first["r_inner"][inside].min() < 2.4)
+    assert inside.sum() >= 5 and first["r_inner"][inside].min() < 2.4
+    # the run mesh's nodes read the window inside [z_a, z_b] (its mesh is local, z - z_a) and the section outside:
+    # within 1 cm of the window's ends, 2.5 cm from the patch, both carry the same displacement
+    from colontwin.transfer import SectionRevolve
+
+    x = comp._revolve_points
+    section = SectionRevolve(comp.mech.section.V_u, x)(comp.mech.section.model.u).ravel()
+    u = first["displacement"].reshape(-1, 3)[comp.perm].ravel()
+    z_a, z_b = comp.mech.z_a, comp.mech.z_b
+    ends = np.repeat(((x[:, 2] > z_a) & (x[:, 2] < z_a + 1.0)) | ((x[:, 2] < z_b) & (x[:, 2] > z_b - 1.0)), 3)
+    assert ends.sum() > 30 and np.abs(u - section)[ends].max() < 0.005 * np.abs(u).max()
+    patch = np.repeat(np.abs(x[:, 2] - 25.0) < 1.0, 3)  # over the stiff patch the window differs from the section
+    assert np.abs(u - section)[patch].max() > 10 * np.abs(u - section)[ends].max()
     wave = 0.8 * np.exp(-((z_s - 27.0) / 3.0) ** 2)
     comp.blocks["u_s"][:] = wave
     comp.step(0.15, 0.05)

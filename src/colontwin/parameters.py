@@ -165,6 +165,8 @@ MECHANICS = _table(
 
 #: the mechanics parameters that place and mesh the 3-D window (``model = 'window'``, colontwin.twin.window)
 WINDOW_KEYS = ("window_margin", "window_cells", "window_mesh_size", "window_aspect")
+#: the mechanics models that hold the (r, z) section of the whole tube (one rank; ``section_cells`` applies)
+SECTION_MODELS = ("axisymmetric", "window")
 
 # --- the bio-printed patch (Section 4.1) -----------------------------------------------------------------------
 PATCH = _table(

@@ -188,47 +188,46 @@ class SectionSampler:
         return self.matrix @ arr
 
 
-class SectionInput:
-    """The ``u_s`` block -> the section's P1 ``nodes`` (R, Z) (cm): given at the 3-D P1 space ``V3``'s nodes (input
-    order ``perm``), its ring mean (:class:`SectionSampler`); given at the increasing axial stations ``u_s_z`` (cm),
-    its P1 interpolant in z at the nodes' Z (:func:`axial_interpolation`: exact for the axial EP's field)."""
+class _BlockInput:
+    """The ``u_s`` block -> values at fixed points: given at the 3-D P1 space ``V3``'s nodes (input order ``perm``),
+    ``sampler`` of its local (owned + ghost) values; given at the increasing axial stations ``u_s_z`` (cm), the P1
+    interpolant in z at the points' ``z`` (exact for the axial EP's field)."""
 
-    def __init__(self, V3, perm: np.ndarray, nodes: np.ndarray, u_s_z: np.ndarray | None = None):
+    def __init__(self, V3, perm: np.ndarray, z: np.ndarray, u_s_z: np.ndarray | None, sampler):
         self.perm = np.asarray(perm)
         if u_s_z is None:
-            self._ring = SectionSampler(V3, nodes, "ring")
+            self._sample = sampler()
             self._local = np.zeros(V3.dofmap.index_map.size_local + V3.dofmap.index_map.num_ghosts)
         else:
-            self._ring, self._axial = None, axial_interpolation(u_s_z, np.asarray(nodes)[:, 1])
-
-    def __call__(self, block: np.ndarray) -> np.ndarray:
-        if self._ring is None:  # u_s at the axial stations
-            return self._axial @ block
-        self._local[: self.perm.size] = block[self.perm]
-        return self._ring(self._local)
-
-
-class PointInput:
-    """The ``u_s`` block -> the 3-D ``points`` ((n, 3), cm): given at the 3-D P1 space ``V3``'s nodes (input order
-    ``perm``), its P1 interpolant at the points (:class:`colontwin.sampling.PointSampler`); given at the increasing
-    axial stations ``u_s_z`` (cm), its P1 interpolant in z at the points' z (exact for the axial EP's field)."""
-
-    def __init__(self, V3, perm: np.ndarray, points: np.ndarray, u_s_z: np.ndarray | None = None):
-        points = np.asarray(points, dtype=float)
-        self.perm = np.asarray(perm)
-        if u_s_z is None:
-            from colontwin.sampling import PointSampler
-
-            self._sample = PointSampler(V3, points)
-            self._local = np.zeros(V3.dofmap.index_map.size_local + V3.dofmap.index_map.num_ghosts)
-        else:
-            self._sample, self._axial = None, axial_interpolation(u_s_z, points[:, 2])
+            self._sample, self._axial = None, axial_interpolation(u_s_z, np.asarray(z, dtype=float))
 
     def __call__(self, block: np.ndarray) -> np.ndarray:
         if self._sample is None:  # u_s at the axial stations
             return self._axial @ block
         self._local[: self.perm.size] = block[self.perm]
         return self._sample(self._local)
+
+
+class SectionInput(_BlockInput):
+    """The ``u_s`` block -> the section's P1 ``nodes`` (R, Z) (cm): given at the 3-D P1 space ``V3``'s nodes (input
+    order ``perm``), its ring mean (:class:`SectionSampler`); given at the increasing axial stations ``u_s_z`` (cm),
+    its P1 interpolant in z at the nodes' Z (:func:`axial_interpolation`: exact for the axial EP's field)."""
+
+    def __init__(self, V3, perm: np.ndarray, nodes: np.ndarray, u_s_z: np.ndarray | None = None):
+        nodes = np.asarray(nodes)
+        super().__init__(V3, perm, nodes[:, 1], u_s_z, lambda: SectionSampler(V3, nodes, "ring"))
+
+
+class PointInput(_BlockInput):
+    """The ``u_s`` block -> the 3-D ``points`` ((n, 3), cm): given at the 3-D P1 space ``V3``'s nodes (input order
+    ``perm``), its P1 interpolant at the points (:class:`colontwin.sampling.PointSampler`); given at the increasing
+    axial stations ``u_s_z`` (cm), its P1 interpolant in z at the points' z (exact for the axial EP's field)."""
+
+    def __init__(self, V3, perm: np.ndarray, points: np.ndarray, u_s_z: np.ndarray | None = None):
+        from colontwin.sampling import PointSampler
+
+        points = np.asarray(points, dtype=float)
+        super().__init__(V3, perm, points[:, 2], u_s_z, lambda: PointSampler(V3, points))
 
 
 class SectionRevolve:

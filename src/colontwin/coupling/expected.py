@@ -18,7 +18,7 @@ import math
 from pathlib import Path
 from typing import Any, Mapping
 
-from colontwin.scenes.configuration import NOT_IN_KEY, configuration, settings_key  # noqa: F401 (their old home)
+from colontwin.scenes.configuration import NOT_IN_KEY, WINDOW_KEYS, configuration, settings_key  # noqa: F401
 
 #: The compact front table written by ``benchmarks/front_healthy.py`` (one row per variant).
 FRONT = Path(__file__).with_name("front.json")
@@ -49,7 +49,7 @@ def window_expected_error(config: Mapping[str, Any], scene: str, path: Path = WI
     front = json.loads(path.read_text()) if path.exists() else None
     if front is None:
         return {"variant": None, "note": "no window front stored (benchmarks/patch_window.py --only report writes it)"}
-    keys = ("window_cells", "window_mesh_size", "window_aspect", "window_margin", "section_cells")
+    keys = (*WINDOW_KEYS, "section_cells")
     same = [r for r in front["rows"] if all(_same(r[k], config.get(k)) for k in keys)]
     twin = [h for h in front["healthy"] if all(_same(h[k], config.get(k)) for k in keys)]
     rows = [r for r in same if r["scene"] == scene]
@@ -57,7 +57,7 @@ def window_expected_error(config: Mapping[str, Any], scene: str, path: Path = WI
     if not rows and not twin:
         return {"variant": None, "note": f"not measured for this window ({shown}; docs/benchmarks/patch_window.md)"}
     out = {"variant": (rows or same or twin)[0]["level"], "against": front["reference"], "grid": front["grid"],
-           "covers": front["covers"]}
+           "covers": front["covers"], "largest_error_left": front.get("largest_error_left")}
     if rows:
         out.update({k: rows[0][k] for k in ("lame_rel_l2", "catheter_rel_l2", "patch_effect_rel_l2",
                                               "p_centre_ratio_rel")})

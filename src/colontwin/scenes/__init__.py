@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-from colontwin.parameters import ParameterSet
+from colontwin.parameters import SECTION_MODELS, ParameterSet
 from colontwin.scenes import studies
 from colontwin.scenes.overrides import Override, as_overrides, parse_set, parse_value
 from colontwin.scenes.plan import RunPlan, resolve_plan
@@ -170,7 +170,7 @@ class Scene:
             what = "patch.patch_enabled" if self.patch.patch_enabled else "ep.mechano_electric_feedback"
             raise SceneError(f"scene {self.name}: mechanics.model = 'axisymmetric' is the (r, z) model of a tube "
                              f"without a patch and without feedback: set {what} = false")
-        if self.mechanics.model in ("axisymmetric", "window") and run.fmu_ranks > 1:
+        if self.mechanics.model in SECTION_MODELS and run.fmu_ranks > 1:
             raise SceneError(f"scene {self.name}: mechanics.model = {self.mechanics.model!r} (the (r, z) section) runs "
                              f"on one rank: set run.fmu_ranks = 1 (it is {run.fmu_ranks})")
         if self.mechanics.model == "window" and run.mode != "ep_only":

@@ -11,7 +11,7 @@ import hashlib
 import json
 from typing import Any
 
-from colontwin.parameters import WINDOW_KEYS
+from colontwin.parameters import SECTION_MODELS, WINDOW_KEYS
 from colontwin.scenes.studies import STUDIES
 
 #: scene settings that do not change the maps of the window a front compares (bookkeeping, the window's length)
@@ -62,7 +62,7 @@ def configuration(scene, preset: str, ep_preset: str | None = None) -> dict[str,
     m = scene.mechanics.as_dict()
     return {"preset": preset, "ep_preset": _ep_mesh(scene, preset, ep_preset), "element": m["element"],
             "model": m["model"],
-            "section_cells": int(m["section_cells"]) if m["model"] in ("axisymmetric", "window") else None,
+            "section_cells": int(m["section_cells"]) if m["model"] in SECTION_MODELS else None,
             **({k: m[k] for k in WINDOW_KEYS} if m["model"] == "window" else {}),
             "H": float(scene.run.H), "ep_dt": float(scene.ep.dt), "ep_scheme": scene.ep.scheme, "solver": m["solver"],
             "settings_key": settings_key(scene, preset, ep_preset)}

@@ -18,6 +18,7 @@ from types import MappingProxyType
 from typing import Any, Mapping
 
 from colontwin.errors import SceneError
+from colontwin.parameters import SECTION_MODELS
 from colontwin.twin.names import AXIAL, DISPLACEMENT_LINK, R_PROFILE_LINK, SLAVES, TWO_WAY_LINK, U_S_LINK
 
 __all__ = ["COMPONENTS", "RunPlan", "check_axisymmetric_ep", "resolve_plan"]
@@ -221,7 +222,7 @@ def resolve_plan(scene, preset: str = "quick", *, t_end: float | None = None,
         scene=scene.name, mode=mode, components=components, links=_links(scene, components, coupling),
         parameters=_frozen(_parameters(scene)), preset=run_mesh, ep_preset=ep_own,
         ep_mesh_preset=str(scene.ep.mesh_preset), ep_axial_cells=int(scene.ep.axial_cells) if axial else 0,
-        u_s_axial=axial and model in ("axisymmetric", "window"), mechanics_model=model, lumen_coupling=coupling,
+        u_s_axial=axial and model in SECTION_MODELS, mechanics_model=model, lumen_coupling=coupling,
         n_profile=n_profile, H=float(run.H), t_end=float(run.t_end if t_end is None else t_end),
         warmup=float(run.warmup), ep_dt=float(scene.ep.dt), max_halvings=int(run.max_halvings),
         checkpoint_every=int(run.checkpoint_every), fmu_ranks=int(run.fmu_ranks), length=float(length),

@@ -17,6 +17,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from colontwin.manometry.sensors import sensor_z
+from colontwin.parameters import SECTION_MODELS
 
 
 def mesh_meta(slave) -> dict:
@@ -132,17 +133,13 @@ def mechanics_component(comm=None, buffers: Mapping[str, np.ndarray] | None = No
     kw = {"sensor_z": np.asarray(sensor_z, dtype=float), "lumen_load": bool(lumen_load), "buffers": buffers,
           "z_profile": None if z_profile is None else np.asarray(z_profile, dtype=float)}
     model = dict(params).get("model", "full")
-    if model in SERIAL_MODELS:
+    if model in SECTION_MODELS:
         if comm is not None and comm.size > 1:
             raise ValueError(f"ColonMechanics with model = {model!r} runs on one rank (ranks = 1): the (r, z) "
                              "section is serial")
         return mechanics_class(model)(load_geometry(msh), dict(params), **kw,
                                       u_s_z=None if u_s_z is None else np.asarray(u_s_z, dtype=float))
     return MechanicsComponent(load_geometry(msh, comm), dict(params), **kw)
-
-
-#: the mechanics models on one rank (they hold the (r, z) section)
-SERIAL_MODELS = ("axisymmetric", "window")
 
 
 def mechanics_class(model: str):

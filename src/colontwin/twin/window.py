@@ -65,8 +65,8 @@ class WindowMechanicsComponent(MechanicsDelegate, BlockComponent):
             raise ValueError("mechanics.model = 'window' needs a mesh with a patch: the window is placed around it")
         params = dict(params)
         m = resolve("mechanics", {k: v for k, v in params.items() if k in WINDOW_KEYS + ("section_cells",)})
-        self.window = window_bounds(geometry.patch, m.window_margin, geometry.length)
-        self.mech = SectionWindow(params, geometry.patch, window=self.window, sensor_z=np.asarray(sensor_z, float),
+        self.mech = SectionWindow(params, geometry.patch, window=window_bounds(geometry.patch, m.window_margin,
+                                                                              geometry.length), sensor_z=np.asarray(sensor_z, float),
                                   length=geometry.length, inner_radius=geometry.inner_radius,
                                   wall_thickness=geometry.wall_thickness, mesh_size=float(m.window_mesh_size),
                                   n_r=int(m.window_cells), aspect=float(m.window_aspect),
@@ -83,7 +83,7 @@ class WindowMechanicsComponent(MechanicsDelegate, BlockComponent):
             sec = self.mech.section
             self._u_s_section = SectionInput(V3, self.perm, sec.nodes(), u_s_z)
             self._u_s_window = PointInput(V3, self.perm, self.mech.x_window, u_s_z)
-            x = V3.tabulate_dof_coordinates()[:n]
+            x = self._revolve_points = V3.tabulate_dof_coordinates()[:n]
             self._revolve = SectionRevolve(sec.V_u, x)
             #: the run mesh's nodes inside the window read the window's displacement (its mesh is local: z - z_a)
             self._in = np.flatnonzero((x[:, 2] >= self.mech.z_a) & (x[:, 2] <= self.mech.z_b))
