@@ -161,3 +161,27 @@ def test_model_description_is_parsed_once_per_content(tmp_path, monkeypatch):
     first = ssp.model_description(a)
     assert ssp.model_description(a_copy) is first and len(calls) == 1
     assert ssp.model_description(b) is not first and len(calls) == 2
+
+
+def test_build_lock_serialises_runs_sharing_an_fmu_folder(tmp_path):
+    """Two runs sharing fmus/ (a second lock on the folder, from another open file) wait for each other: the second
+    gets the lock only once the first has built and packed."""
+    import threading
+    import time
+
+    from colontwin.fmi.build import build_lock
+
+    order = []
+
+    def second():
+        with build_lock(tmp_path):
+            order.append("second")
+
+    with build_lock(tmp_path):
+        t = threading.Thread(target=second)
+        t.start()
+        time.sleep(0.3)
+        order.append("first done")
+    t.join(timeout=10)
+    assert order == ["first done", "second"]
+    assert (tmp_path / ".build.lock").exists()

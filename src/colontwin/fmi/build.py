@@ -13,6 +13,7 @@ needs come from the host's Python environment.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib
 import json
@@ -251,8 +252,33 @@ def _stamp_of(fmu: Path) -> str | None:
         return None
 
 
+@contextlib.contextmanager
+def build_lock(out_dir: str | Path):
+    """Hold the exclusive lock of the FMU folder ``out_dir`` (an flock on ``out_dir/.build.lock``, POSIX; elsewhere
+    none): runs sharing the folder build their FMUs and pack them into their own SSP one after the other. Without it
+    two runs started together rebuilt one file at once, and one read the other's half-written zip (BadZipFile)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        import fcntl
+    except ImportError:  # not POSIX
+        yield
+        return
+    with open(out / ".build.lock", "a") as f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            log.info("waiting for another run building FMUs in %s", out)
+            fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
 def ensure_fmu(spec: FmuSpec, out_dir: str | Path, force: bool = False) -> Path:
-    """``out_dir/<name>.fmu``, rebuilt unless it exists with the same build stamp."""
+    """``out_dir/<name>.fmu``, rebuilt unless it exists with the same build stamp. Runs that share ``out_dir`` hold
+    :func:`build_lock` from here until they have read the FMU."""
     if not spec.script.is_file():
         raise FileNotFoundError(f"slave script {spec.script} does not exist (yet)")
     target = Path(out_dir) / f"{spec.name}.fmu"
