@@ -301,11 +301,13 @@ READING = """**Reading the tables.**
   patch scene at H = 0.05 s (the read grid's step, docs/benchmarks/front_healthy.md) is 1200 solves, ~3.5 h: issue
   20's 30 minutes missed ~7x; at the catalogue's H = 0.4 s, 150 solves, ~30 min, but H = 0.2 s is already 12 %
   (Lame) and 18 % (catheter) off as read (front_healthy). Through the twin (docs/benchmarks/patch_twin.md): 20 s
-  of stiff_patch at H = 0.1 s in 35 min beside its healthy run on the 2 cores.
+  of stiff_patch at H = 0.1 s in 35 min beside its healthy run on the 2 cores (solver `default`); 20 s of
+  soft_patch_r2 with `solver = "matfree"` (the patch scenes' solver since) in 24 min, 6.3 s of mechanics a step.
 * *Issue 20's targets on the window:* within 5 % of the converged section on the healthy tube in both readings: met
-  at `layers6`. 60 s of a patch scene within 5 % of its reference in under 30 min: within 5 %, but ~3.5 h (~7x
-  over; through the twin 8.8 s a step alone at H = 0.05 s, ~2.9 h, ~6x: docs/model/mechanics.md). 10x faster
-  than `solver = paper`: docs/benchmarks/window_solvers.md. Peak memory at most
+  at `layers6`. 60 s of a patch scene within 5 % of its reference in under 30 min: within 5 %, not in 30 min
+  (with `matfree` through the twin 6.3 s a step: 60 s at H = 0.1 s ~67 min, ~2.2x over; at the scenes' H = 0.05 s
+  ~2.3 h at window_solvers.md's 6.9 s a step, ~4.6x: docs/model/mechanics.md). 10x faster than `solver = paper`: met, 26x with `matfree`
+  (docs/benchmarks/window_solvers.md). Peak memory at most
   16 GB: `layers6` 6.4 GB, the reference level 12.9 GB.
 * *Sampling:* 21 samples 0.5 s apart undersample the envelopes (the zig-zag in the figure); the error is common to
   each scene and its healthy twin, so the ratios carry less of it than the maps.

@@ -82,6 +82,23 @@ def test_chord_agrees_with_paper_within_the_default_tolerance():
     assert all(r.factorizations < r.iterations for r in reps[1:])  # the LU is reused across iterations
 
 
+def test_matfree_equals_default_without_the_jacobian_matrix():
+    """'matfree': default's GMRES on the lagged LU with the Jacobian's action as the operator; it is the assembled
+    Jacobian's product, so the iterates are default's to rounding."""
+    ref_reps, p_ref, u_ref, _ = run("paper")
+    reps, p, u, settings = run("matfree")
+    _, p_def, _, _ = run("default")
+    assert settings == ("matfree", 1e-3, False, 6)
+    assert all(r.converged for r in reps) and all(r.residual_norms[-1] < 1e-3 for r in reps)
+    assert np.abs(p - p_ref).max() <= TOL * np.abs(p_ref).max()
+    assert np.abs(u - u_ref).max() <= TOL * np.abs(u_ref).max()
+    assert sum(r.factorizations for r in reps[1:]) <= 1
+    assert all(r.krylov_iterations > r.iterations for r in reps[1:])
+    def_reps = run("default")[0]
+    assert [r.krylov_iterations for r in reps] == [r.krylov_iterations for r in def_reps]
+    assert np.abs(p - p_def).max() <= 1e-9 * np.abs(p_ref).max()  # the same GMRES as default's
+
+
 def test_keywords_override_the_configuration_and_names_are_checked():
     assert set(MECHANICS["solver"].choices) == set(CONFIGURATIONS)
     assert MECHANICS["solver"].default == "default"

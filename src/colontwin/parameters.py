@@ -138,9 +138,9 @@ MECHANICS = _table(
           kind="enum", choices=("P2P1", "P1P1")),
     Param("solver", "default", "-", "named nonlinear-solver configuration (colontwin.mechanics.configurations): "
           "'default' (GMRES on the lagged LU for re-solves), 'paper' (full Newton, a fresh LU every iteration), 'chord' "
-          "(the lagged LU as the Jacobian) or "
-          "'fieldsplit' (FGMRES + Schur fieldsplit with GAMG, no LU)",
-          kind="enum", choices=("default", "paper", "chord", "fieldsplit")),
+          "(the lagged LU as the Jacobian), 'matfree' (default's GMRES on the Jacobian's action, no "
+          "Jacobian matrix between factorisations) or 'fieldsplit' (FGMRES + Schur fieldsplit with GAMG, no LU)",
+          kind="enum", choices=("default", "paper", "chord", "matfree", "fieldsplit")),
     Param("skip_tolerance", 0.0, "-", "a solve is skipped (the state kept) when max |u_s - u_s of the last solve| <= "
           "skip_tolerance and p0 is unchanged; 0: never skip", lo=0),
     Param("quadrature_degree", 0, "-", "quadrature degree of the mechanics forms; 0: the element's default (3 for "

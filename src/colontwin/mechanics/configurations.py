@@ -87,6 +87,10 @@ CONFIGURATIONS: Mapping[str, SolverConfiguration] = MappingProxyType({
         "chord", "modified Newton on the lagged LU (residual assembly only between factorisations), stopping at "
         "||R|| < 1e-3 kPa cm^2", MappingProxyType(dict(_NEWTON_MUMPS)),
         ReusePolicy(Strategy.CHORD, refactor_ratio=0.5, resolve_atol=1e-3)),
+    "matfree": SolverConfiguration(
+        "matfree", "as default, GMRES' operator the Jacobian's action assembled as a vector (no matrix): the Jacobian "
+        "is assembled only when the lagged LU is re-factorised", MappingProxyType({**_NEWTON_MUMPS, **_EW}),
+        ReusePolicy(Strategy.MATFREE, refactor_ratio=0.5, max_krylov=25, resolve_atol=1e-3)),
     "fieldsplit": SolverConfiguration(
         "fieldsplit", "FGMRES + fieldsplit Schur (GAMG on u, weighted pressure mass on S), no LU",
         MappingProxyType({**_NEWTON_FIELDSPLIT, **_EW}),

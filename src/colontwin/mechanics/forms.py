@@ -19,6 +19,13 @@ import ufl
 
 from colontwin.mechanics.energy import first_piola
 
+#: CFFI compile flags of the mechanics kernels (residual, Jacobian, its action): DOLFINx's default is -O2. On the 3-D
+#: window's P2/P1 Jacobian (0.27 M dofs) -O3 -march=native -ffast-math assembles 1.4x faster, the kernels' results
+#: equal to rounding (docs/benchmarks/window_solvers.md). The kernels are compiled where they run (the FMUs compile at
+#: load; DOLFINx's cache keys on these flags), so -march=native is safe; the flags reach the compiler only, not the
+#: linker (no crtfastmath, the process' floating-point mode is untouched).
+JIT_OPTIONS = {"cffi_extra_compile_args": ["-O3", "-march=native", "-ffast-math"]}
+
 
 def residual_forms(u, p, F_a_inv, directions, mat, p0, ds_inner, dx, zeta=None):
     """(R_u, R_p) UFL forms (see module doc); ``zeta`` None or a UFL scalar (cm^2/kPa)."""

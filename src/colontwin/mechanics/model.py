@@ -32,7 +32,7 @@ from colontwin.mechanics import bcs as _bcs
 from colontwin.mechanics.activation import gamma, gamma_max, ufl_ops
 from colontwin.mechanics.active_strain import active_deformation_gradient
 from colontwin.mechanics.energy import FAMILIES, Material, cauchy, fibre_directions, first_piola
-from colontwin.mechanics.forms import residual_forms, stabilisation
+from colontwin.mechanics.forms import JIT_OPTIONS, residual_forms, stabilisation
 from colontwin.mpi import global_max, global_min
 from colontwin.parameters import MECHANICS, PATCH, WINDOW_KEYS, resolve
 
@@ -242,7 +242,8 @@ class MechanicsModel:
         trial = [ufl.TrialFunction(w.function_space) for w in unknowns]
         jacobian = [[ufl.derivative(R, w, dw) for w, dw in zip(unknowns, trial)] for R in residual]
         fco = {"quadrature_degree": self.quadrature_degree}
-        return fem.form(residual, form_compiler_options=fco), fem.form(jacobian, form_compiler_options=fco)
+        return (fem.form(residual, form_compiler_options=fco, jit_options=JIT_OPTIONS),
+                fem.form(jacobian, form_compiler_options=fco, jit_options=JIT_OPTIONS))
 
     # --- post-processing ------------------------------------------------------------------------------------------
     def _det_F(self, degree: int) -> np.ndarray:

@@ -17,7 +17,9 @@ The ``ReusePolicy`` of :mod:`colontwin.mechanics.reuse` says when a fresh factor
 (docs/model/mechanics.md, 'Nonlinear solver strategy'): every run is full Newton (a fresh LU each iteration) when
 asked to (first solve, retries after a failure) or when no factorisation exists yet; otherwise strategy 'krylov'
 assembles A every iteration and solves with GMRES preconditioned by the lagged LU of P_lu, re-factorising when GMRES
-needs more than ``max_krylov`` iterations or fails; 'chord' (modified Newton) keeps the lagged Jacobian as the
+needs more than ``max_krylov`` iterations or fails; 'matfree' is 'krylov' with GMRES' operator the Jacobian's action
+(:mod:`colontwin.mechanics.action`, assembled as a vector): between factorisations no Jacobian matrix is assembled;
+'chord' (modified Newton) keeps the lagged Jacobian as the
 Jacobian, re-factorising when an iteration contracts ||R|| by less than ``refactor_ratio``; 'newton' factorises
 every iteration. Residual norms are in kPa cm^2.
 """
@@ -37,6 +39,7 @@ import numpy as np
 from dolfinx import fem
 from petsc4py import PETSc
 
+from colontwin.mechanics.action import jacobian_action_matrix
 from colontwin.mechanics.preconditioners import Preconditioner, make_preconditioner
 from colontwin.mechanics.reuse import ReusePolicy, Strategy
 from colontwin.mpi import global_all
@@ -106,6 +109,7 @@ class LaggedNewton:
         spaces = fem.extract_function_spaces(self.F_forms)
         self.b = dolfinx.fem.petsc.create_vector(spaces)
         self.x = dolfinx.fem.petsc.create_vector(spaces)
+        self.J_mf = None  # matfree: GMRES' operator, the Jacobian's action (created at the first warm run)
         self.P_lu = None  # created at the first run from an assembled A (a copy of the unassembled, preallocated
         # A would lose its pattern)
         self.snes = PETSc.SNES().create(self.A.comm)
@@ -157,10 +161,15 @@ class LaggedNewton:
             fresh = lu.newton or lu.refresh
             if not fresh and self.policy.strategy == Strategy.CHORD:
                 return  # A = P_lu keep the old Jacobian: modified Newton
+            mf = self.J_mf is not None and J.handle == self.J_mf.handle
+            if mf and not fresh:  # matfree: the action is taken at the model's (u, p), the iterate x
+                x.ghostUpdate(addv=insert, mode=forward)
+                fp.assign(x, u)
+                return
             t0 = time.perf_counter()
-            fp.assemble_jacobian(snes, x, J, None, u, J_forms, None, bcs)
+            fp.assemble_jacobian(snes, x, self.A if mf else J, None, u, J_forms, None, bcs)
             if fresh:
-                J.copy(P, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+                self.A.copy(P, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
                 P.assemble()
                 lu.refresh = False
                 lu.count += 1
@@ -176,7 +185,7 @@ class LaggedNewton:
             policy, ksp = self.policy, snes.getKSP()
             if policy.strategy == Strategy.CHORD and not (fnorm <= policy.refactor_ratio * last):
                 lu.refresh = True
-            if policy.strategy == Strategy.KRYLOV and (ksp.getIterationNumber() > policy.max_krylov
+            if policy.strategy in (Strategy.KRYLOV, Strategy.MATFREE) and (ksp.getIterationNumber() > policy.max_krylov
                                                        or ksp.getConvergedReason() < 0 or not np.isfinite(fnorm)):
                 lu.refresh = True
 
@@ -223,6 +232,12 @@ class LaggedNewton:
             dolfinx.fem.petsc.assign([model.u, model.p], self.x)
             self._make_p_lu()
         lu.newton = newton or policy.strategy == Strategy.NEWTON or not lu.have
+        operator = self.A
+        if policy.strategy == Strategy.MATFREE and not lu.newton:
+            if self.J_mf is None:
+                self.J_mf = jacobian_action_matrix(model, self.b)
+            operator = self.J_mf
+        self.snes.setJacobian(self._jacobian, operator, self.P_lu)
         lu.last_norm = None
         ksp = self.snes.getKSP()
         ksp_type = self.preconditioner.ksp_type(lu.newton, policy.strategy)
@@ -287,7 +302,7 @@ class LaggedNewton:
         self._options_finalizer()
         if self.snes is not None:
             self.preconditioner.close()
-        for obj in (self.snes, self.A, self.P_lu, self.b, self.x):
+        for obj in (self.snes, self.J_mf, self.A, self.P_lu, self.b, self.x):
             if obj is not None:
                 obj.destroy()
-        self.snes = self.A = self.P_lu = self.b = self.x = None
+        self.snes = self.J_mf = self.A = self.P_lu = self.b = self.x = None

@@ -80,7 +80,7 @@ class LaggedLU(Preconditioner):
     name = "lu"
 
     def ksp_type(self, newton: bool, strategy: Strategy) -> str:
-        return "gmres" if strategy == Strategy.KRYLOV and not newton else "preonly"
+        return "gmres" if strategy in (Strategy.KRYLOV, Strategy.MATFREE) and not newton else "preonly"
 
 
 class FieldSplitSchur(Preconditioner):

@@ -13,6 +13,7 @@ class Strategy(str, enum.Enum):
     KRYLOV = "krylov"  # current Jacobian, GMRES preconditioned by the lagged LU
     CHORD = "chord"  # the lagged LU is the Jacobian (modified Newton)
     NEWTON = "newton"  # a fresh LU every iteration
+    MATFREE = "matfree"  # as krylov, GMRES' operator the Jacobian's action (colontwin.mechanics.action), no matrix
 
 
 @dataclass(frozen=True)
@@ -32,7 +33,7 @@ class ReusePolicy:
     def __post_init__(self):
         choices = tuple(s.value for s in Strategy)
         if self.strategy not in choices:
-            raise ValueError(f"strategy must be 'krylov', 'chord' or 'newton', got {self.strategy!r}")
+            raise ValueError(f"strategy must be one of {choices}, got {self.strategy!r}")
         object.__setattr__(self, "strategy", Strategy(self.strategy))
         if not 0.0 < self.refactor_ratio < 1.0:
             raise ValueError("refactor_ratio must lie in (0, 1)")

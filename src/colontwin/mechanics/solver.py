@@ -66,7 +66,8 @@ class MechanicsSolver:
     Nonlinear strategy (docs/model/mechanics.md, 'Nonlinear solver strategy'): every strategy runs full Newton
     (MUMPS LU each iteration) on the first solve and after a failed attempt. Afterwards ``strategy='krylov'``
     assembles the Jacobian each Newton iteration but solves with GMRES preconditioned by the last LU
-    factorisation, re-factorising when GMRES needs more than ``max_krylov`` iterations; ``'chord'`` (modified
+    factorisation, re-factorising when GMRES needs more than ``max_krylov`` iterations; ``'matfree'`` is krylov
+    with GMRES' operator the Jacobian's action (no matrix between factorisations); ``'chord'`` (modified
     Newton) reuses the LU as the Jacobian itself and re-factorises when an iteration contracts the residual norm
     by less than ``refactor_ratio``; ``'newton'`` factorises every iteration. ``predictor=True`` starts a re-solve
     from the secant extrapolation of the last two solutions (kept only when it lowers the initial residual).
@@ -130,7 +131,7 @@ class MechanicsSolver:
         self.newton.policy = dataclasses.replace(self.newton.policy, **fields)
 
     strategy = property(lambda self: self.newton.policy.strategy, lambda self, v: self._set_policy(strategy=v),
-                        doc="LU reuse strategy of warm re-solves: 'krylov', 'chord' or 'newton'")
+                        doc="LU reuse strategy of warm re-solves: 'krylov', 'matfree', 'chord' or 'newton'")
     refactor_ratio = property(lambda self: self.newton.policy.refactor_ratio,
                               lambda self, v: self._set_policy(refactor_ratio=v),
                               doc="chord: re-factorise when ||R|| contracts by less than this")
