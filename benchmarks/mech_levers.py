@@ -53,6 +53,7 @@ LEVERS = {
     "default, quadrature degree 2 (instead of 3)": Variant("krylov", resolve_atol=1e-6, q=2),
     "default, quadrature degree 4 (instead of 3)": Variant("krylov", resolve_atol=1e-6, q=4),
     **{f"default + EW, re-solve atol {a:g}": Variant("krylov", resolve_atol=a, ew={}) for a in (1e-4, 1e-3, 1e-2, 1e-1)},
+    "matfree + EW, re-solve atol 0.001 (GMRES on the Jacobian's action)": Variant("matfree", resolve_atol=1e-3, ew={}),
     "default + EW, smoothed fibre switch eps = 0.01": Variant("krylov", resolve_atol=1e-6, ew={},
                                                               params={"fibre_switch_width": 0.01}),
     "default + EW, smoothed fibre switch eps = 0.002": Variant("krylov", resolve_atol=1e-6, ew={},

@@ -71,32 +71,32 @@ def test_fieldsplit_agrees_with_paper_within_the_default_tolerance():
     assert sum(r.factorizations for r in reps[1:]) <= 1  # the GAMG set-up is lagged like the LU
 
 
-def test_chord_agrees_with_paper_within_the_default_tolerance():
-    """'chord': the lagged LU as the Jacobian of warm re-solves (no Jacobian assembly between factorisations)."""
-    ref_reps, p_ref, u_ref, _ = run("paper")
-    reps, p, u, settings = run("chord")
-    assert settings == ("chord", 1e-3, False, 6)
+def _resolves_within_the_tolerance_of_paper(solver, strategy):
+    """``solver``'s runs: its strategy, converged re-solves to 1e-3, p_sensor and u within TOL of paper's."""
+    _, p_ref, u_ref, _ = run("paper")
+    reps, p, u, settings = run(solver)
+    assert settings == (strategy, 1e-3, False, 6)
     assert all(r.converged for r in reps) and all(r.residual_norms[-1] < 1e-3 for r in reps)
     assert np.abs(p - p_ref).max() <= TOL * np.abs(p_ref).max()
     assert np.abs(u - u_ref).max() <= TOL * np.abs(u_ref).max()
+    return reps, p, np.abs(p_ref).max()
+
+
+def test_chord_agrees_with_paper_within_the_default_tolerance():
+    """'chord': the lagged LU as the Jacobian of warm re-solves (no Jacobian assembly between factorisations)."""
+    reps, _, _ = _resolves_within_the_tolerance_of_paper("chord", "chord")
     assert all(r.factorizations < r.iterations for r in reps[1:])  # the LU is reused across iterations
 
 
 def test_matfree_equals_default_without_the_jacobian_matrix():
     """'matfree': default's GMRES on the lagged LU with the Jacobian's action as the operator; it is the assembled
     Jacobian's product, so the iterates are default's to rounding."""
-    ref_reps, p_ref, u_ref, _ = run("paper")
-    reps, p, u, settings = run("matfree")
-    _, p_def, _, _ = run("default")
-    assert settings == ("matfree", 1e-3, False, 6)
-    assert all(r.converged for r in reps) and all(r.residual_norms[-1] < 1e-3 for r in reps)
-    assert np.abs(p - p_ref).max() <= TOL * np.abs(p_ref).max()
-    assert np.abs(u - u_ref).max() <= TOL * np.abs(u_ref).max()
+    reps, p, top = _resolves_within_the_tolerance_of_paper("matfree", "matfree")
+    def_reps, p_def, _, _ = run("default")
     assert sum(r.factorizations for r in reps[1:]) <= 1
     assert all(r.krylov_iterations > r.iterations for r in reps[1:])
-    def_reps = run("default")[0]
     assert [r.krylov_iterations for r in reps] == [r.krylov_iterations for r in def_reps]
-    assert np.abs(p - p_def).max() <= 1e-9 * np.abs(p_ref).max()  # the same GMRES as default's
+    assert np.abs(p - p_def).max() <= 1e-9 * top  # the same GMRES as default's
 
 
 def test_keywords_override_the_configuration_and_names_are_checked():

@@ -85,6 +85,43 @@ def _csv(path: Path) -> np.ndarray:
     return np.loadtxt(path, delimiter=",", skiprows=2 if path.name == "profile.csv" else 1, ndmin=2)
 
 
+_MATFREE = """
+import dolfinx_solver, numpy as np
+from mpi4py import MPI
+from colontwin.manometry import Manometry
+from colontwin.mechanics import MechanicsSolver
+from colontwin.mechanics.testing import structured_tube, tube_fibres
+out = {}
+for solver in ("default", "matfree"):
+    mesh, ft = structured_tube(2.5, 3.0, 6.0, 1, 12, 8)
+    with MechanicsSolver(mesh, tube_fibres(mesh), {"element": "P2P1", "p0": 0.1, "solver": solver}, facet_tags=ft) as s:
+        man = Manometry(s, np.linspace(0.5, 5.5, 6), 2.5, 3.0)
+        z = s.V_us.tabulate_dof_coordinates()[: s.V_us.dofmap.index_map.size_local, 2]
+        p, kry = [], []
+        for k in range(3):
+            d = z - 1.5 - 0.4 * k
+            kry.append(s.solve(0.5 * (np.tanh((d + 1.5) / 0.5) - np.tanh((d - 1.5) / 0.5))).krylov_iterations)
+            p.append(man.measure()["p_sensor"])
+        out[solver] = (np.array(p), kry)
+(pd, kd), (pm, km) = out["default"], out["matfree"]
+if MPI.COMM_WORLD.rank == 0:
+    print("RESULT", MPI.COMM_WORLD.size, kd == km, sum(kd), np.abs(pd - pm).max() / np.abs(pd).max())
+"""
+
+
+def test_matfree_equals_default_on_two_ranks():
+    """solver = 'matfree' (the Jacobian's action, ghosted vectors and the Dirichlet rows of each rank) reaches
+    default's iterates on 2 ranks: the same Krylov counts, p_sensor to 1e-9 of the peak (measured: 1e-15)."""
+    proc = subprocess.run([str(MPIEXEC), "-n", "2", sys.executable, "-c", _MATFREE], capture_output=True, text=True,
+                          timeout=300, env=_env())
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    line = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT")]
+    assert len(line) == 1, proc.stdout
+    _, size, same, krylov, diff = line[0].split()
+    assert int(size) == 2 and same == "True" and int(krylov) > 3
+    assert float(diff) <= 1e-9
+
+
 def test_parallel_input_node_order_is_the_serial_one():
     proc = subprocess.run([str(MPIEXEC), "-n", "2", sys.executable, "-c", _ORDER], capture_output=True, text=True,
                           timeout=300, env=_env())
