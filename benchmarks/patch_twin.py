@@ -121,7 +121,7 @@ measurement; the CV of the EP is the healthy one's by construction).
 Mechanics per step: the run's mechanics time over its solves (the window and the section) with its solver
 (`default` and `matfree` reach the same iterates to rounding, docs/benchmarks/window_solvers.md); the runs were
 made two or three side by side on the 2 cores, so the times compare the load as much as the solvers (the solver
-ratios measured alone: window_solvers.md).
+ratios measured in one series: window_solvers.md).
 
 {chr(10).join(figures)}
 

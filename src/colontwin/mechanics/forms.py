@@ -19,12 +19,31 @@ import ufl
 
 from colontwin.mechanics.energy import first_piola
 
+
+def _native_cache_dir() -> str:
+    """DOLFINx's JIT cache folder with one subfolder per CPU (model name and instruction-set flags hashed): kernels
+    built with -march=native must not be loaded on another CPU sharing the same home (a cluster's nodes)."""
+    import hashlib
+    import platform
+    from pathlib import Path
+
+    import dolfinx.jit
+
+    try:
+        lines = [ln for ln in Path("/proc/cpuinfo").read_text().splitlines() if ln.startswith(("model name", "flags"))]
+        cpu = "\n".join(dict.fromkeys(lines))
+    except OSError:
+        cpu = platform.processor() or platform.machine()
+    base = Path(dolfinx.jit.DOLFINX_DEFAULT_JIT_OPTIONS["cache_dir"][0])
+    return str(base / f"native-{hashlib.sha256(cpu.encode()).hexdigest()[:12]}")
+
+
 #: CFFI compile flags of the mechanics kernels (residual, Jacobian, its action): DOLFINx's default is -O2. On the 3-D
-#: window's P2/P1 Jacobian (0.27 M dofs) -O3 -march=native -ffast-math assembles 1.4x faster, the kernels' results
+#: window's P2/P1 Jacobian (0.27 M dofs) -O3 -march=native -ffast-math assembles 1.3x faster, the kernels' results
 #: equal to rounding (docs/benchmarks/window_solvers.md). The kernels are compiled where they run (the FMUs compile at
-#: load; DOLFINx's cache keys on these flags), so -march=native is safe; the flags reach the compiler only, not the
-#: linker (no crtfastmath, the process' floating-point mode is untouched).
-JIT_OPTIONS = {"cffi_extra_compile_args": ["-O3", "-march=native", "-ffast-math"]}
+#: load) into a cache folder of this CPU's own (_native_cache_dir), so -march=native is safe; the flags reach the
+#: compiler only, not the linker (no crtfastmath, the process' floating-point mode is untouched).
+JIT_OPTIONS = {"cffi_extra_compile_args": ["-O3", "-march=native", "-ffast-math"], "cache_dir": _native_cache_dir()}
 
 
 def residual_forms(u, p, F_a_inv, directions, mat, p0, ds_inner, dx, zeta=None):
