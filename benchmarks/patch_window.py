@@ -38,20 +38,25 @@ from mech_window import DT_SAMPLE, WAVE, solve_section  # noqa: E402  (the recor
 SCENES = {"stiff_patch": "p: ~5 -> > 7 kPa over the patch", "stiff_patch_r2": "p: ~5 -> > 7 kPa over the patch",
           "soft_patch": "p: ~5 -> < 3 kPa over the patch", "soft_patch_r2": "p: ~5 -> < 3 kPa over the patch"}
 #: window levels: SectionWindow's mesh keywords (P2/P1 tetrahedra, layered through the wall; the levers' measured
-#: order on the healthy tube, docs/benchmarks/mechanics_window.md: n_r first)
+#: order on the healthy tube, docs/benchmarks/mechanics_window.md: n_r first); 'layers6-half' is layers6 on the
+#: half window of the mirror symmetry (SectionWindow's ``mirror``: half the dofs, the same problem)
 LEVELS = {"coarse": {"mesh_size": 0.125, "n_r": 2, "aspect": 4.0, "cell": "tetrahedron"},
           "fine": {"mesh_size": 0.125, "n_r": 4, "aspect": 4.0, "cell": "tetrahedron"},
           "layers6": {"mesh_size": 0.125, "n_r": 6, "aspect": 8.0, "cell": "tetrahedron"},
           "layers8": {"mesh_size": 0.125, "n_r": 8, "aspect": 8.0, "cell": "tetrahedron"},
-          "layers6-z": {"mesh_size": 0.0625, "n_r": 6, "aspect": 16.0, "cell": "tetrahedron"}}
+          "layers6-z": {"mesh_size": 0.0625, "n_r": 6, "aspect": 16.0, "cell": "tetrahedron"},
+          "layers6-half": {"mesh_size": 0.125, "n_r": 6, "aspect": 8.0, "cell": "tetrahedron", "mirror": True}}
 #: a level's solver keywords: at 0.52 M dofs MUMPS's default workspace (its estimate + 200 %) fails to allocate
 #: (INFOG(1) = -13) on 24 GB; the estimate + 40 % factorises
 SOLVER_KW = {"layers6-z": {"petsc_options": {"mat_mumps_icntl_14": 40}}}
 #: the level stored as a scene's patch reference (benchmarks/reference/<scene>_window), where it ran
 REFERENCE_LEVEL = "layers6-z"
 #: each level's refinements (one lever each): a level's row gives its difference from each
-REFINED = {"coarse": ["fine"], "fine": ["layers6"], "layers6": ["layers8", "layers6-z"]}
+REFINED = {"coarse": ["fine"], "fine": ["layers6"], "layers6": ["layers8", "layers6-z"], "layers6-half": ["layers6-z"]}
 MARGIN = 2.5  # cm past the patch's axial edge
+#: the lumen stations every level records r_inner at (the scenes' n_profile when the levels ran; since 200): one
+#: grid for all, so the catheter replay compares wall motions, not station counts
+STATIONS = 100
 SAMPLES = list(range(20, 121, 5))  # wave rows: t = 2 .. 12 s every 0.5 s
 SECTION = "section-ref"  # the converged section's run (patch_outputs/section-ref.npz)
 log = logging.getLogger("patch_window")
@@ -79,7 +84,7 @@ def run(scene_name: str, level: str, healthy: bool) -> None:
     scene = scenes.load(scene_name, {"patch": {"patch_enabled": False}} if healthy else None)
     patch = scene.patch_spec()
     window = (patch.center_z - patch.r_max - MARGIN, patch.center_z + patch.r_max + MARGIN)
-    z_s, z_l = sensor_z(50.0), cell_centres(50.0, scene.lumen.as_dict()["n_profile"])
+    z_s, z_l = sensor_z(50.0), cell_centres(50.0, STATIONS)
     sw = SectionWindow(scene.mechanics_params(), patch, window=window, sensor_z=np.concatenate([z_s, z_l]),
                        **LEVELS[level], **SOLVER_KW.get(level, {}))
     r = 2.5 + 0.5 * patch.thickness  # the window's mesh is local: z - z_a
@@ -112,11 +117,10 @@ def run(scene_name: str, level: str, healthy: bool) -> None:
 def run_section() -> None:
     """The healthy tube's converged (r, z) section (mech_window.py's reference: n_r = 16, 0.03 cm along z) at the
     same samples: the Lame reading at the 36 sensors and r_inner at the patch scenes' lumen stations (the catheter)."""
-    from colontwin import scenes
     from colontwin.lumen.grid import cell_centres
     from colontwin.manometry import sensor_z
 
-    z_s, z_l = sensor_z(50.0), cell_centres(50.0, scenes.load(next(iter(SCENES))).lumen.as_dict()["n_profile"])
+    z_s, z_l = sensor_z(50.0), cell_centres(50.0, STATIONS)
     rows, _, _ = solve_section(16, 1600, np.concatenate([z_s, z_l]), SAMPLES)
     n = z_s.size
     np.savez(OUT / f"{SECTION}.npz", sigma=rows[:, 0, :n], ri=rows[:, 1, :n], r_profile=rows[:, 1, n:],

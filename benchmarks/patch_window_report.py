@@ -160,7 +160,7 @@ def _window_keys(level: str) -> dict:
     """The twin's [mechanics] window parameters of a benchmark level (the section: 4 cells through the wall)."""
     lv = LEVELS[level]
     return {"window_cells": lv["n_r"], "window_mesh_size": lv["mesh_size"], "window_aspect": lv["aspect"],
-            "window_margin": MARGIN, "section_cells": 4, "cell": lv["cell"]}
+            "window_margin": MARGIN, "section_cells": 4, "cell": lv["cell"], "window_mirror": bool(lv.get("mirror", False))}
 
 
 def figure(ms: dict) -> str:
@@ -281,12 +281,20 @@ READING = """**Reading the tables.**
   there); the axial size is the larger lever left. A level refined in both (n_r 8 and 0.0625 cm: ~0.7 M dofs) is
   past this machine's memory with MUMPS. Each scene's `layers6-z` run is stored as its patch reference, with its
   healthy twin and provenance, in benchmarks/reference/<scene>_window/.
-* *The patch front:* `layers6` is the fastest level within 5 % of the reference in the Lame map, the patch's effect
-  on it and the p ratio (0.85 %, 2.7 %, 2.5 % for `stiff_patch`, 0.83 %, 2.2 %, 2.0 % for `soft_patch`); `fine`
-  costs more for less, `coarse` is 13-19 % off in the effect. The warm-solve times come from runs paired two at a
-  time on the 2 cores, so they carry ~30 % noise; the ranking does not depend on it. The twin's mechanical patch
-  scenes default to it (`[mechanics] model = "window"`, docs/model/scenes.md), and a run states these errors for its
-  window (`expected_error`, from src/colontwin/coupling/window_front.json, which this report writes).
+* *The patch front:* `layers6` is the fastest level of the whole window within 5 % of the reference in the Lame
+  map, the patch's effect on it and the p ratio (0.85 %, 2.7 %, 2.5 % for `stiff_patch`, 0.83 %, 2.2 %, 2.0 % for
+  `soft_patch`); `fine` costs more for less, `coarse` is 13-19 % off in the effect. `layers6-half` is `layers6` on
+  the half window of the patch's mirror symmetry (docs/model.md, mechanics: half the dofs, the same problem) and the
+  fastest level within 5 %: 0.78 % / 0.78 % in the Lame map, 3.1 % / 4.8 % in the patch's effect, 3.7 % / 2.1 % in
+  the p ratio, 0.14 M dofs, 2.6 GB. Its healthy twins are as close to the converged section as the whole window's
+  (3.1 % / 3.0 % Lame over the 36 sensors, 0.09 % catheter). Its p series at the patch's centre, a point on the
+  cut plane there, is 8-10 % off the reference's (`layers6`: 4.4-8.6 %): the pointwise P1 pressure is the reading
+  the half window serves worst. The warm-solve times come from runs paired two at a time on the 2 cores (the half
+  level's beside the window's solver series), so they carry ~30 % noise; the solver series measures the half
+  window against the whole one in one series: 2.6x a step (docs/benchmarks/window_solvers.md). The twin's
+  mechanical patch scenes default to `layers6-half` (`[mechanics] model = "window"`, `window_mirror = true`,
+  docs/model/scenes.md), and a run states these errors for its window (`expected_error`, from
+  src/colontwin/coupling/window_front.json, which this report writes).
 * *What a mechanical patch does to the HRM.* The Lame reading over the patch rises 18 % (stiff) and falls 13 %
   (soft); r_max 2 and 3 read the same there (both patches are 2 cm wide around the tube, r_min, and the sensor over
   the centre reads the ring's mean). The catheter barely sees either patch (peak ratio 0.99 and 1.01): the lumen
@@ -297,18 +305,18 @@ READING = """**Reading the tables.**
   and ~5 -> < 3 kPa (x < 0.6): the soft patch agrees, the stiff one is short of the paper's rise; our magnitudes are
   ~10x lower (the documented Lame peak gap, docs/model.md; nothing tuned).
 * *Cost* (two runs side by side on the 2 cores): `layers6` on the 11 cm window is 0.26 M dofs, 6.4 GB, ~11 s a warm
-  solve (the first, with its factorisations, 2-3 min; `stiff_patch` run alone: 10.6 s, the first 134 s). 60 s of a
-  patch scene at H = 0.05 s (the read grid's step, docs/benchmarks/front_healthy.md) is 1200 solves, ~3.5 h: issue
-  20's 30 minutes missed ~7x; at the catalogue's H = 0.4 s, 150 solves, ~30 min, but H = 0.2 s is already 12 %
-  (Lame) and 18 % (catheter) off as read (front_healthy). Through the twin (docs/benchmarks/patch_twin.md): 20 s
-  of stiff_patch at H = 0.1 s in 35 min beside its healthy run on the 2 cores (solver `default`); 20 s of
-  soft_patch_r2 with `solver = "matfree"` (the patch scenes' solver since) in 24 min, 6.3 s of mechanics a step.
+  solve (the first, with its factorisations, 2-3 min; `stiff_patch` run alone: 10.6 s, the first 134 s);
+  `layers6-half` 0.14 M dofs, 2.6 GB, ~4 s. Through the twin (docs/benchmarks/patch_twin.md), on the half window
+  with `solver = "matfree"` (the patch scenes' defaults): 60 s of `stiff_patch` at H = 0.1 s in 34 min beside its
+  healthy run (3.3 s of mechanics a step), and 60 s of `soft_patch` in 34 min (its first 10 min alone, then beside
+  the test suite: a twin run is single-threaded, so a run alone is not faster than one of a pair). Before the half
+  window: 20 s of `soft_patch_r2` on the whole one in 24 min (6.3 s a step).
 * *Issue 20's targets on the window:* within 5 % of the converged section on the healthy tube in both readings: met
-  at `layers6`. 60 s of a patch scene within 5 % of its reference in under 30 min: within 5 %, not in 30 min
-  (with `matfree` through the twin 6.3 s a step: 60 s at H = 0.1 s ~67 min, ~2.2x over; at the scenes' H = 0.05 s
-  ~2.3 h at window_solvers.md's 6.9 s a step, ~4.6x: docs/model/mechanics.md). 10x faster than `solver = paper`: met, 26x with `matfree`
-  (docs/benchmarks/window_solvers.md). Peak memory at most
-  16 GB: `layers6` 6.4 GB, the reference level 12.9 GB.
+  at `layers6` and `layers6-half`. 60 s of a patch scene within 5 % of its reference in under 30 min:
+  missed by ~1.1-1.2x: 60 s at H = 0.1 s through the twin in 33-34 min (the Lame reading within 5 %; the catheter at
+  H = 0.1 s carries the healthy front's 8 % H error), at the scenes' H = 0.05 s ~55 min (1200 steps at ~2.7 s), ~1.8x.
+  10x faster than `solver = paper` on the same mesh: met, 25x with `matfree` (docs/benchmarks/window_solvers.md).
+  Peak memory at most 16 GB: `layers6-half` 2.6 GB, `layers6` 6.4 GB, the reference level 12.9 GB.
 * *Sampling:* 21 samples 0.5 s apart undersample the envelopes (the zig-zag in the figure); the error is common to
   each scene and its healthy twin, so the ratios carry less of it than the maps.
 """

@@ -126,3 +126,44 @@ def test_a_layered_run_keeps_the_ep_on_tetrahedra():
     assert ep_preset(scene, "layered") == GL.LAYERED_PRESETS["layered"]["ep"]  # [ep] mesh_preset = 'same'
     assert ep_preset(scene, "default") is None
     assert ep_preset(scenes.load("stiff_patch", {"ep": {"mesh_preset": "fine"}}), "layered") == "fine"
+
+
+@pytest.fixture(scope="module")
+def half(cache):
+    """The half tube of the mirror symmetry (the side y >= 0 of the patch's plane), tetrahedra, as ``layered``."""
+    return GL.build_layered(mesh_size=1.0, n_r=3, patch=PatchSpec(), cache_dir=cache, cell="tetrahedron", mirror=True)
+
+
+def test_half_tube_volume_tags_and_fibres(half):
+    """Half the patch's exact volume and half the wall's, the cut faces (two 0.5 x 50 cm rectangles) tagged, and
+    fibres that respect the mirror: n_c normal to the cut plane on it, n_l and n_r in it (to rounding)."""
+    vol = _integrals(half, lambda m: dolfinx.fem.Constant(m, 1.0))
+    assert abs(vol(TAGS["patch"]) / (0.5 * PatchSpec().volume(RI)) - 1) < 1e-4
+    assert abs(vol() / (0.5 * math.pi * ((RI + W) ** 2 - RI**2) * L) - 1) < 1e-4
+    area = _integrals(half, lambda m: dolfinx.fem.Constant(m, 1.0), "ds")
+    assert abs(area(TAGS["mirror"]) / (2 * W * L) - 1) < 1e-9
+    assert half.mesh.geometry.x[:, 1].min() > -1e-12
+    f = fibres_module.compute_fibres(half)
+    V = f.n_c.function_space
+    cut = dolfinx.fem.locate_dofs_topological(V, 2, half.facet_tags.find(TAGS["mirror"]))
+    x = V.tabulate_dof_coordinates()[cut]
+    e_t = np.stack([-x[:, 1], x[:, 0], 0 * x[:, 0]], axis=1) / np.hypot(x[:, 0], x[:, 1])[:, None]
+    along = {k: np.sum(getattr(f, k).x.array.reshape(-1, 3)[cut] * e_t, axis=1) for k in ("n_c", "n_l", "n_r")}
+    assert np.abs(np.abs(along["n_c"]) - 1).max() < 1e-12
+    assert np.abs(along["n_l"]).max() < 1e-12 and np.abs(along["n_r"]).max() < 1e-12
+
+
+def test_mirrored_sampler_reads_the_other_side(half):
+    """A field symmetric under y -> -y, u = (0.3 x + 0.1 z, 0.5 y, 0.2 x - 0.02 z) (linear in the coordinates: P2 on
+    the isoparametric cells represents it exactly), read at whole rings, half of each off the mesh: exactly the
+    field there."""
+    from colontwin.sampling import MirroredSampler, mirror_normal, ring_points
+
+    V = dolfinx.fem.functionspace(half.mesh, ("Lagrange", 2, (3,)))
+    u = dolfinx.fem.Function(V)
+    field = lambda x: np.stack([0.3 * x[0] + 0.1 * x[2], 0.5 * x[1], 0.2 * x[0] - 0.02 * x[2]])  # noqa: E731
+    u.interpolate(field)
+    X = ring_points(np.array([10.0, 25.3]), RI + 0.2, 24, theta0=0.1)
+    got = MirroredSampler(V, X, mirror_normal(0.0))(u)
+    exact = np.moveaxis(field(np.moveaxis(X, -1, 0)), 0, -1)
+    assert (X[..., 1] < 0).sum() == 24 and np.abs(got - exact).max() < 1e-10

@@ -1,6 +1,7 @@
 """The 3-D window (colontwin.mechanics.window): its end faces carry the section's displacement exactly, the sensors
 outside it read the section, and on an axisymmetric load its Lame reading converges to the section's at order ~2 in
-the circumferential cell size (the lever that limits it, docs/model/mechanics.md 'The 3-D window')."""
+the circumferential cell size (the lever that limits it, docs/model/mechanics.md 'The 3-D window'); the half window
+of the mirror symmetry reads it as closely."""
 
 from __future__ import annotations
 
@@ -31,8 +32,8 @@ def readings():
     readings, the section's, and the end faces' largest mismatch against the section (cm). The finer one gives the
     window its u_s as a field of the 3-D points (``u_s_of_x``, what a 3-D EP around a patch passes)."""
     out = {}
-    for aspect in (2.0, 1.0):
-        sw = _window(aspect)
+    for aspect in (2.0, 1.0, "half"):
+        sw = _window(1.0, mirror=True) if aspect == "half" else _window(aspect)
         points = {"u_s_of_x": lambda x: np.full(len(x), U_S)} if aspect == 1.0 else {}
         sw.solve(lambda z: np.full_like(z, U_S), **points)
         m = sw.measure()
@@ -60,7 +61,7 @@ def test_ends_carry_the_section_and_outside_sensors_read_it(readings):
 
 def test_lame_converges_to_the_section_in_the_circumferential_size(readings):
     err = {}
-    for aspect, (m, sec, *_) in readings.items():
+    for aspect, (m, sec, *_) in ((k, readings[k]) for k in (2.0, 1.0)):
         p, p_sec = _lame(m)[m["inside"]], _lame(sec)[m["inside"]]
         err[aspect] = np.linalg.norm(p - p_sec) / np.linalg.norm(p_sec)
     order = np.log2(err[2.0] / err[1.0])
@@ -68,6 +69,17 @@ def test_lame_converges_to_the_section_in_the_circumferential_size(readings):
     assert err[1.0] < 0.005, err
     m, sec, *_ = readings[1.0]
     assert np.abs(m["r_inner"] - np.asarray(sec["r_inner"]))[m["inside"]].max() < 1e-3
+
+
+def test_the_half_window_reads_the_section(readings):
+    """The half window (``mirror``: the side y >= 0, u_y = 0 on its cut faces, the rings read whole by reflection)
+    at 1 cm around: as close to the section as the whole window (0.32 % in the Lame reading, the whole one 0.21 %;
+    with the cut faces' fibres left tilted by the one-sided nodal gradient it was 0.51 %, r_inner 3.9e-4 cm off)."""
+    m, sec, mismatch, _ = readings["half"]
+    assert mismatch < 1e-12
+    p, p_sec = _lame(m)[m["inside"]], _lame(sec)[m["inside"]]
+    assert np.linalg.norm(p - p_sec) / np.linalg.norm(p_sec) < 0.005
+    assert np.abs(m["r_inner"] - np.asarray(sec["r_inner"]))[m["inside"]].max() < 1e-4
 
 
 def test_window_refuses_a_patch_outside_it():

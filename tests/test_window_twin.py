@@ -13,8 +13,9 @@ import pytest
 from colontwin import scenes
 from colontwin.errors import SceneError
 
-#: the window's coarsest level: 2 layers, 0.5 cm along z, 1 cm around (the patch scenes default to 6, 0.125, 8)
-COARSE = {"window_cells": 2, "window_mesh_size": 0.5, "window_aspect": 2.0}
+#: the window's coarsest level: 2 layers, 0.5 cm along z, 1 cm around (the patch scenes default to 6, 0.125, 8), its
+#: half of the mirror symmetry (the whole window under the FMI master: tests/test_colon_fmus.py)
+COARSE = {"window_cells": 2, "window_mesh_size": 0.5, "window_aspect": 2.0, "window_mirror": True}
 Q = 0.2  # kPa
 
 
@@ -113,6 +114,10 @@ def test_the_patch_scenes_resolve_to_the_window_on_the_axial_ep():
         plan = scenes.resolve_plan(scenes.load(name), "quick")
         assert (plan.mechanics_model, plan.ep_preset, plan.u_s_axial) == ("window", "axial", True), name
         assert plan.configuration["window_cells"] == 6 and plan.configuration["section_cells"] == 4
+        assert plan.configuration["window_mirror"] is True, name  # the half window (the patch front's default)
+    with pytest.raises(SceneError, match="multiple of 90 degrees"):  # the cut faces' condition is one component
+        scenes.load("stiff_patch", {"geometry": {"center_angle": 45.0}})
+    scenes.load("stiff_patch", {"geometry": {"center_angle": 45.0}, "mechanics": {"window_mirror": False}})
     with pytest.raises(SceneError, match="runs on one rank"):
         scenes.load("stiff_patch", {"run": {"fmu_ranks": 2}})
     with pytest.raises(SceneError, match="outside the tube"):
@@ -127,9 +132,10 @@ def test_a_window_run_states_the_patch_front_error():
 
     plan = scenes.resolve_plan(scenes.load("stiff_patch"), "quick")
     e = expected_error(plan.configuration, "stiff_patch")
-    assert e["variant"] == "layers6" and "layers6-z" in e["against"] and "not H" in e["covers"]
+    assert e["variant"] == "layers6-half" and "layers6-z" in e["against"] and "not H" in e["covers"]  # the half window
     assert 0 < e["lame_rel_l2"] < 0.05 and 0 < e["patch_effect_rel_l2"] < 0.05  # the front's 5 % target
     assert 0 < e["healthy"]["r_max_3"]["lame_rel_l2"] < 0.05  # the healthy twin against the converged section
+    assert expected_error({**plan.configuration, "window_mirror": False}, "stiff_patch")["variant"] == "layers6"
     other = expected_error({**plan.configuration, "window_cells": 3}, "stiff_patch")
     assert other["variant"] is None and "not measured" in other["note"]
     assert load_front() is not None  # the healthy front is untouched

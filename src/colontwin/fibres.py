@@ -89,6 +89,27 @@ def _nodal_gradient(zeta: dolfinx.fem.Function, W: dolfinx.fem.FunctionSpace) ->
     return (b.array / m.array).reshape(-1, 3)
 
 
+def _mirror_plane(V: dolfinx.fem.FunctionSpace, facet_tags):
+    """On a half tube (facets tagged ``mirror``: cut faces in a plane through the z axis, colontwin.geometry_surface)
+    the map that removes a nodal gradient's component normal to the plane at the cut faces' nodes (e_theta there):
+    the potentials are symmetric about the plane, so their gradients lie in it, but the lumped projection sees the
+    cells of one side only and tilts them (by about half a cell's angle; tilted fibres put a boundary layer of
+    stress on the cut faces). The identity on a whole tube."""
+    facets = facet_tags.find(TAGS["mirror"]) if facet_tags is not None else np.zeros(0, dtype=np.int32)
+    if not facets.size:
+        return lambda g: g
+    nodes = dolfinx.fem.locate_dofs_topological(V, V.mesh.topology.dim - 1, facets)
+    x = V.tabulate_dof_coordinates()[nodes]
+    e_t = np.stack([-x[:, 1], x[:, 0], np.zeros(len(x))], axis=1) / np.hypot(x[:, 0], x[:, 1])[:, None]
+
+    def project(g: np.ndarray) -> np.ndarray:
+        g = g.copy()
+        g[nodes] -= np.sum(g[nodes] * e_t, axis=1, keepdims=True) * e_t
+        return g
+
+    return project
+
+
 def _unit(a: np.ndarray) -> np.ndarray:
     return a / np.linalg.norm(a, axis=1, keepdims=True)
 
@@ -104,8 +125,9 @@ def compute_fibres(geometry: ColonGeometry, theta: float | None = None) -> Fibre
     W = dolfinx.fem.functionspace(mesh, ("Lagrange", 1, (3,)))
     zeta_l = _laplace(V, geometry.facet_tags, "proximal", "distal", "zeta_l")
     zeta_r = _laplace(V, geometry.facet_tags, "inner", "outer", "zeta_r")
-    n_l = _unit(_nodal_gradient(zeta_l, W))
-    g_r = _nodal_gradient(zeta_r, W)
+    in_plane = _mirror_plane(V, geometry.facet_tags)
+    n_l = _unit(in_plane(_nodal_gradient(zeta_l, W)))
+    g_r = in_plane(_nodal_gradient(zeta_r, W))
     n_r = _unit(g_r - np.sum(g_r * n_l, axis=1, keepdims=True) * n_l)
     n_c = _unit(np.cross(n_r, n_l))
     t = np.radians(theta)

@@ -34,7 +34,7 @@ from mpi4py import MPI
 from colontwin import paths
 from colontwin.geometry_patch import PatchSpec, _patch_outline, _positive
 
-TAGS = {"tissue": 1, "patch": 2, "inner": 11, "outer": 12, "proximal": 13, "distal": 14}
+TAGS = {"tissue": 1, "patch": 2, "inner": 11, "outer": 12, "proximal": 13, "distal": 14, "mirror": 15}
 
 log = logging.getLogger(__name__)
 

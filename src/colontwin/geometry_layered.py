@@ -23,7 +23,6 @@ order), so fibres, mechanics, sensors and the EP transfers take it unchanged. Le
 from __future__ import annotations
 
 import logging
-import math
 import os
 from pathlib import Path
 from typing import Any, Mapping
@@ -36,6 +35,7 @@ from mpi4py import MPI
 
 from colontwin import geometry as _g
 from colontwin.geometry import TAGS, ColonGeometry, PatchSpec
+from colontwin.geometry_surface import surface_mesh
 
 log = logging.getLogger(__name__)
 
@@ -87,7 +87,7 @@ def layer_radii(inner_radius: float, wall_thickness: float, n_r: int, patch_thic
 
 
 def _parameters(length, inner_radius, wall_thickness, mesh_size, patch, patch_mesh_size, refine_margin, n_r,
-                aspect, cell="hexahedron") -> dict:
+                aspect, cell="hexahedron", mirror=False) -> dict:
     params = _g._parameters(length, inner_radius, wall_thickness, mesh_size, patch, patch_mesh_size, refine_margin,
                             geometry_order=2)
     if isinstance(n_r, bool) or int(n_r) != n_r or n_r < 1:
@@ -98,116 +98,11 @@ def _parameters(length, inner_radius, wall_thickness, mesh_size, patch, patch_me
     if cell not in CELLS:
         raise ValueError(f"parameter 'cell' must be one of {CELLS}, got {cell!r}")
     params.update(mesh_type="layered", n_r=int(n_r), aspect=aspect, cell=cell, layered_version=LAYERED_VERSION)
+    if not isinstance(mirror, bool):
+        raise ValueError(f"parameter 'mirror' must be True or False, got {mirror!r}")
+    if mirror:  # only then a key: the full tubes' cache keys are unchanged
+        params["mirror"] = True
     return params
-
-
-def _surface_mesh(params: dict) -> dict:
-    """The 2-D quadrangle9 mesh of the unrolled inner surface: node (s, z) by tag (periodic copies merged), the
-    quadrangles (gmsh node tags), whether each lies in the patch, and the 3-node lines of z = 0 and z = L."""
-    occ = gmsh.model.occ
-    L, ri, ms, a = params["length"], params["inner_radius"], params["mesh_size"], params["aspect"]
-    patch = PatchSpec(**params["patch"]) if params["patch"] else None
-    hexes = params["cell"] == "hexahedron"
-    s_c = ri * math.radians(patch.center_angle) if patch else 0.0
-    width = 2.0 * math.pi * ri / a  # the scaled plane: sigma = s / aspect
-    sig0 = s_c / a - 0.5 * width
-    rect = occ.addRectangle(sig0, 0.0, 0.0, width, L)
-    disk = None
-    if patch is not None:
-        rx, ry = patch.r_min / a, patch.r_max
-        disk = occ.addDisk(s_c / a, patch.center_z, 0.0, max(rx, ry), min(rx, ry))
-        if ry > rx:
-            occ.rotate([(2, disk)], s_c / a, patch.center_z, 0.0, 0.0, 0.0, 1.0, math.pi / 2)
-        out, out_map = occ.fragment([(2, rect)], [(2, disk)])
-        occ.synchronize()
-        patch_surfaces = {t for _, t in out_map[1]}
-    else:
-        occ.synchronize()
-        patch_surfaces = set()
-    tol = 1e-7 * max(L, width)
-
-    def curves_at(x=None, y=None):
-        found = []
-        for _, c in gmsh.model.getEntities(1):
-            x0, y0, _, x1, y1, _ = gmsh.model.getBoundingBox(1, c)
-            if x is not None and abs(x0 - x) < tol and abs(x1 - x) < tol:
-                found.append(c)
-            if y is not None and abs(y0 - y) < tol and abs(y1 - y) < tol:
-                found.append(c)
-        return found
-
-    left, right = curves_at(x=sig0), curves_at(x=sig0 + width)
-    if len(left) != 1 or len(right) != 1:
-        raise RuntimeError("layered mesh: the seam of the unrolled surface is not one curve on each side")
-    translation = [1, 0, 0, width, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]
-    gmsh.model.mesh.setPeriodic(1, right, left, translation)
-    fields = gmsh.model.mesh.field
-    if patch is not None:
-        hp, margin = params["patch_mesh_size"], params["refine_margin"]
-        ellipse = [c for _, c in gmsh.model.getBoundary([(2, t) for t in patch_surfaces], oriented=False)]
-        dist = fields.add("Distance")
-        fields.setNumbers(dist, "CurvesList", ellipse)
-        fields.setNumber(dist, "Sampling", 400)
-        thr = fields.add("Threshold")  # the rule of the tetrahedral mesh (colontwin.geometry)
-        for key, value in {"InField": dist, "SizeMin": hp, "SizeMax": ms, "DistMin": margin,
-                           "DistMax": margin + 2.0 * ms}.items():
-            fields.setNumber(thr, key, value)
-        const = fields.add("MathEval")
-        fields.setString(const, "F", repr(hp))
-        inside = fields.add("Restrict")
-        fields.setNumber(inside, "InField", const)
-        fields.setNumbers(inside, "SurfacesList", sorted(patch_surfaces))
-        both = fields.add("Min")
-        fields.setNumbers(both, "FieldsList", [thr, inside])
-        fields.setAsBackgroundMesh(both)
-    for name, value in {
-        "Mesh.MeshSizeFromPoints": 0, "Mesh.MeshSizeFromCurvature": 0, "Mesh.MeshSizeExtendFromBoundary": 0,
-        "Mesh.MeshSizeMax": ms, "Mesh.MeshSizeMin": 0.0, "Mesh.Algorithm": 8 if hexes else 6,
-        "Mesh.RecombineAll": int(hexes),
-        "Mesh.RecombinationAlgorithm": 3, "Mesh.RandomSeed": 1, "Mesh.ElementOrder": 2, "Mesh.SecondOrderLinear": 0,
-        "Mesh.HighOrderOptimize": 2, "Mesh.SaveAll": 0,
-    }.items():
-        gmsh.option.setNumber(name, value)
-    gmsh.model.mesh.generate(2)
-
-    tags, coords, _ = gmsh.model.mesh.getNodes()
-    xy = {int(t): (a * c[0], c[1]) for t, c in zip(tags, np.asarray(coords).reshape(-1, 3))}
-    master = {}
-    for c in right:
-        _, slaves, masters, _ = gmsh.model.mesh.getPeriodicNodes(1, c, includeHighOrderNodes=True)
-        master.update({int(s): int(m) for s, m in zip(slaves, masters)})
-    quads, in_patch = [], []
-    for _, surf in gmsh.model.getEntities(2):
-        types, _, nodes = gmsh.model.mesh.getElements(2, surf)
-        for t, n in zip(types, nodes):
-            if t != (10 if hexes else 9):
-                raise RuntimeError(f"layered mesh: the surface mesh has elements of gmsh type {t}, not "
-                                   f"{'quadrangle9 (full-quad recombination failed)' if hexes else 'triangle6'}")
-            q = np.asarray(n, dtype=np.int64).reshape(-1, 9 if hexes else 6)
-            quads.append(q)
-            in_patch.append(np.full(q.shape[0], surf in patch_surfaces))
-    quads, in_patch = np.concatenate(quads), np.concatenate(in_patch)
-    ends = {}
-    for key, z in (("proximal", 0.0), ("distal", L)):
-        lines = []
-        for c in curves_at(y=z):
-            types, _, nodes = gmsh.model.mesh.getElements(1, c)
-            lines += [np.asarray(n, dtype=np.int64).reshape(-1, 3) for t, n in zip(types, nodes) if t == 8]
-        ends[key] = np.concatenate(lines)
-    remap = np.vectorize(lambda t: master.get(int(t), int(t)), otypes=[np.int64])
-    if not hexes:  # tetrahedra may have either orientation
-        return {"xy": xy, "quads": quads, "quads_merged": remap(quads), "in_patch": in_patch,
-                "ends": {k: remap(v) for k, v in ends.items()}}
-    # orientation: counter-clockwise quadrangles in (s, z) give right-handed (s, z, r) hexahedra
-    p = np.array([xy[int(t)] for t in quads[:, :3].ravel()]).reshape(-1, 3, 2)
-    p[..., 0] = np.where(p[..., 0] - p[:, :1, 0] > 0.5 * a * width, p[..., 0] - a * width, p[..., 0])
-    p[..., 0] = np.where(p[..., 0] - p[:, :1, 0] < -0.5 * a * width, p[..., 0] + a * width, p[..., 0])
-    d1, d2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 1]
-    cross = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
-    flip = cross < 0
-    quads[flip] = quads[flip][:, [0, 3, 2, 1, 7, 6, 5, 4, 8]]
-    return {"xy": xy, "quads": quads, "quads_merged": remap(quads), "in_patch": in_patch,
-            "ends": {k: remap(v) for k, v in ends.items()}}
 
 
 def _extrude(params: dict, surface: dict) -> dict:
@@ -329,7 +224,8 @@ def _write_model(mesh: dict) -> None:
         gmsh.model.mesh.addElementsByType(vol, cell_type, np.arange(next_tag, next_tag + cells.shape[0]), cells.ravel())
         next_tag += cells.shape[0]
         gmsh.model.addPhysicalGroup(3, [vol], tag, names[tag])
-    for surf, key in enumerate(("inner", "outer", "proximal", "distal"), start=1):
+    keys = ("inner", "outer", "proximal", "distal") + (("mirror",) if "mirror" in mesh["facets"] else ())
+    for surf, key in enumerate(keys, start=1):
         f = mesh["facets"][key]
         gmsh.model.addDiscreteEntity(2, surf)
         gmsh.model.mesh.addElementsByType(surf, facet_type, np.arange(next_tag, next_tag + f.shape[0]), f.ravel())
@@ -339,7 +235,7 @@ def _write_model(mesh: dict) -> None:
 
 def _build_model(params: dict) -> None:
     """Mesh the unrolled inner surface, extrude it and leave the hexahedral mesh as the current gmsh model."""
-    surface = _surface_mesh(params)
+    surface = surface_mesh(params)
     gmsh.model.remove()
     gmsh.model.add(f"colontwin-layered-{os.getpid()}")
     _write_model((_extrude if params["cell"] == "hexahedron" else _extrude_tets)(params, surface))
@@ -351,14 +247,15 @@ def build_layered(length: float = 50.0, inner_radius: float = 2.5, wall_thicknes
                   mesh_size: float = 0.5, patch: PatchSpec | Mapping[str, Any] | None = None,
                   comm: MPI.Comm = MPI.COMM_WORLD, cache_dir: str | Path | None = None, *, n_r: int = 4,
                   aspect: float = 1.0, cell: str = "hexahedron", patch_mesh_size: float | None = None,
-                  refine_margin: float | None = None) -> ColonGeometry:
+                  refine_margin: float | None = None, mirror: bool = False) -> ColonGeometry:
     """The colon segment (cm) as curved hexahedra, ``n_r`` layers through the wall (a layer interface at the
     patch's deep face), in-plane size ``mesh_size`` along z and ``aspect`` x mesh_size around (cm), refined to
     ``patch_mesh_size`` at the patch as in :func:`colontwin.geometry.build_colon`; cached like it (the key hashes
-    every parameter, the gmsh version and both construction versions). Invalid input raises ValueError naming the
-    parameter."""
+    every parameter, the gmsh version and both construction versions). ``mirror``: only the half tube
+    theta_p <= phi <= theta_p + pi (theta_p the patch centre's angle, 0 without a patch), the cut faces tagged
+    ``TAGS['mirror']`` (:mod:`colontwin.geometry_surface`). Invalid input raises ValueError naming the parameter."""
     params = _parameters(length, inner_radius, wall_thickness, mesh_size, patch, patch_mesh_size, refine_margin,
-                         n_r, aspect, cell)
+                         n_r, aspect, cell, mirror)
     root = Path(cache_dir) if cache_dir is not None else _g.default_cache_dir()
     msh_path = root / f"layered-{_g._cache_key(params)}.msh"
     error = None

@@ -161,10 +161,13 @@ MECHANICS = _table(
     Param("window_mesh_size", 0.125, "cm", "model 'window': the window's cell size along z", lo=0.02, hi=1.0),
     Param("window_aspect", 8.0, "-", "model 'window': the window's cell size around the tube over its size along z",
           lo=1.0, hi=32.0),
+    Param("window_mirror", False, "-", "model 'window': mesh and solve only the half of the window on one side of the "
+          "patch's mirror plane (through the axis and the patch centre; the patch's angle a multiple of 90 deg), "
+          "u . n = 0 on the cut faces (docs/model.md, mechanics)", kind="bool"),
 )
 
 #: the mechanics parameters that place and mesh the 3-D window (``model = 'window'``, colontwin.twin.window)
-WINDOW_KEYS = ("window_margin", "window_cells", "window_mesh_size", "window_aspect")
+WINDOW_KEYS = ("window_margin", "window_cells", "window_mesh_size", "window_aspect", "window_mirror")
 #: the mechanics models that hold the (r, z) section of the whole tube (one rank; ``section_cells`` applies)
 SECTION_MODELS = ("axisymmetric", "window")
 

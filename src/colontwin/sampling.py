@@ -150,3 +150,40 @@ class PointSampler:
         if self.comm.size > 1:
             vals = global_sum(self.comm, vals)
         return vals.reshape(self.shape if self.bs == 1 else self.shape + (self.bs,))
+
+
+def mirror_normal(angle_deg: float) -> np.ndarray:
+    """The unit normal (-sin theta_p, cos theta_p, 0) of the mirror plane that holds the z axis and the direction
+    at ``angle_deg`` (theta_p, degrees from +x towards +y): the half tube theta_p <= phi <= theta_p + pi is the
+    side x . n >= 0."""
+    t = np.radians(float(angle_deg))
+    return np.array([-np.sin(t), np.cos(t), 0.0])
+
+
+class MirroredSampler:
+    """A :class:`PointSampler` on a half-tube mesh (the side x . ``normal`` >= 0 of a mirror plane through the z
+    axis) at ``points`` anywhere around the tube: a point on the other side reads the field at its mirror image
+    x - 2 (x . n) n, a vector field reflected back (v - 2 (v . n) n), as the symmetric whole-tube field would read
+    there. Same call and shapes as :class:`PointSampler`."""
+
+    def __init__(self, V: dolfinx.fem.FunctionSpace, points: np.ndarray, normal: np.ndarray):
+        points = np.asarray(points, dtype=float)
+        n = np.asarray(normal, dtype=float)
+        n = n / np.linalg.norm(n)
+        self.reflect = np.eye(3) - 2.0 * np.outer(n, n)  # symmetric and its own inverse
+        d = points @ n
+        self.outside = d < -1e-12 * np.maximum(1.0, np.linalg.norm(points, axis=-1))
+        image = np.where(self.outside[..., None], points @ self.reflect, points)
+        self.sampler = PointSampler(V, image)
+        self.shape, self.bs = self.sampler.shape, self.sampler.bs
+
+    def __call__(self, f) -> np.ndarray:
+        vals = self.sampler(f)
+        if self.bs == 3:
+            vals[self.outside] = vals[self.outside] @ self.reflect
+        return vals
+
+
+def sampler_for(V: dolfinx.fem.FunctionSpace, points: np.ndarray, normal: np.ndarray | None = None):
+    """:class:`PointSampler`, or :class:`MirroredSampler` when ``normal`` (a half tube's mirror plane) is given."""
+    return PointSampler(V, points) if normal is None else MirroredSampler(V, points, normal)

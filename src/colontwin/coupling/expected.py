@@ -50,8 +50,8 @@ def window_expected_error(config: Mapping[str, Any], scene: str, path: Path = WI
     if front is None:
         return {"variant": None, "note": "no window front stored (benchmarks/patch_window.py --only report writes it)"}
     keys = (*WINDOW_KEYS, "section_cells")
-    same = [r for r in front["rows"] if all(_same(r[k], config.get(k)) for k in keys)]
-    twin = [h for h in front["healthy"] if all(_same(h[k], config.get(k)) for k in keys)]
+    same = [r for r in front["rows"] if all(_same(r.get(k), config.get(k)) for k in keys)]
+    twin = [h for h in front["healthy"] if all(_same(h.get(k), config.get(k)) for k in keys)]
     rows = [r for r in same if r["scene"] == scene]
     shown = ", ".join(f"{k} = {config.get(k)}" for k in keys)
     if not rows and not twin:

@@ -25,7 +25,7 @@ import ufl
 from dolfinx import fem
 
 from colontwin.manometry.sensor_interface import WallSensors
-from colontwin.sampling import PointSampler, ring_points
+from colontwin.sampling import PointSampler, ring_points, sampler_for
 
 #: HRM sensors along the catheter (the paper's 36).
 N_SENSORS = 36
@@ -62,9 +62,12 @@ def circumferential_stress(F, sigma, mesh):
 class RingSensors(WallSensors):
     """Rings at axial positions ``z`` (cm) on the reference radii ``r_inner``, ``r_outer`` (cm) of a solver with
     attributes V_u, u, F, sigma, mesh (a :class:`colontwin.mechanics.MechanicsSolver`); the rest state (for
-    :meth:`r_profile`) is the solver's state when the rings are built."""
+    :meth:`r_profile`) is the solver's state when the rings are built. ``mirror``: the normal of the mirror plane of a
+    half-tube mesh (:func:`colontwin.sampling.mirror_normal`): the rings' points on the other side read their mirror
+    images (:class:`colontwin.sampling.MirroredSampler`), so the rings are whole."""
 
-    def __init__(self, mechanics, z: np.ndarray, r_inner: float, r_outer: float, n_theta: int = 32):
+    def __init__(self, mechanics, z: np.ndarray, r_inner: float, r_outer: float, n_theta: int = 32,
+                 mirror: np.ndarray | None = None):
         if not 0 < r_inner < r_outer:
             raise ValueError(f"need 0 < inner_radius < outer_radius, got {r_inner}, {r_outer}")
         if n_theta < 3:
@@ -74,13 +77,13 @@ class RingSensors(WallSensors):
         self.r_ref = (float(r_inner), float(r_outer))
         self.X_in = ring_points(self.z, r_inner, n_theta)
         self.X_out = ring_points(self.z, r_outer, n_theta)
-        self._sample_in = PointSampler(mechanics.V_u, self.X_in)
-        self._sample_out = PointSampler(mechanics.V_u, self.X_out)
+        self._sample_in = sampler_for(mechanics.V_u, self.X_in, mirror)
+        self._sample_out = sampler_for(mechanics.V_u, self.X_out, mirror)
         D1 = fem.functionspace(mechanics.mesh, ("DG", 1))
         self._sig = fem.Function(D1, name="sigma_c")
         self._sig_expr = fem.Expression(circumferential_stress(mechanics.F, mechanics.sigma, mechanics.mesh),
                                         D1.element.interpolation_points)
-        self._sample_sig = PointSampler(D1, self.X_in)
+        self._sample_sig = sampler_for(D1, self.X_in, mirror)
         self._zero()
 
     def radii(self) -> tuple[np.ndarray, np.ndarray]:

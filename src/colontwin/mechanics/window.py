@@ -32,7 +32,7 @@ from dolfinx import fem
 
 from colontwin.manometry.sensor_interface import WallSensors
 
-__all__ = ["SectionWindow", "WindowSensors"]
+__all__ = ["SectionWindow", "WindowSensors", "mirror_plane"]
 
 
 class WindowSensors(WallSensors):
@@ -48,8 +48,8 @@ class WindowSensors(WallSensors):
         self.r_ref = (sw.r_inner, sw.r_outer)
         self.inside = (self.z > sw.z_a) & (self.z < sw.z_b)
         self.section = AxisymmetricSensors(sw.section, self.z)
-        self.window = (RingSensors(sw.window, self.z[self.inside] - sw.z_a, sw.r_inner, sw.r_outer)
-                       if self.inside.any() else None)
+        self.window = (RingSensors(sw.window, self.z[self.inside] - sw.z_a, sw.r_inner, sw.r_outer,
+                                   mirror=sw.mirror_normal) if self.inside.any() else None)
         self._zero()
 
     def _merge(self, outside: np.ndarray, inside) -> np.ndarray:
@@ -67,6 +67,20 @@ class WindowSensors(WallSensors):
         return self._merge(self.section.sigma_c(), self.window.sigma_c() if self.window is not None else None)
 
 
+def mirror_plane(patch) -> tuple[np.ndarray, int]:
+    """The mirror plane's normal of a half window around ``patch`` (None: the angle 0) and the displacement
+    component along it; ValueError unless the normal is along x or y."""
+    from colontwin.sampling import mirror_normal
+
+    angle = 0.0 if patch is None else float(patch.center_angle)
+    if abs(angle / 90.0 - round(angle / 90.0)) > 1e-9:
+        raise ValueError(f"the half window (window_mirror) needs the patch's center_angle to be a multiple of 90 degrees (the cut "
+                         f"faces' condition acts on one displacement component), got {angle:g}")
+    n = mirror_normal(angle)
+    n[np.abs(n) < 1e-12] = 0.0
+    return n, int(np.argmax(np.abs(n)))
+
+
 class SectionWindow:
     """The section of the whole tube and a 3-D window [z_a, z_b] (cm) around the patch, solved in turn.
 
@@ -75,7 +89,10 @@ class SectionWindow:
     coordinates, inside the window); ``sensor_z``: the readings' axial positions (cm); ``mesh_size``, ``n_r``,
     ``aspect``, ``patch_mesh_size`` (default ``mesh_size``: no extra refinement at the patch): the window's layered
     mesh (``colontwin.geometry_layered.build_layered``; ``cell``: 'hexahedron' or 'tetrahedron');
-    ``section_cells``: the section's cells through the wall (square cells along z). ``solver_kw`` goes to both
+    ``section_cells``: the section's cells through the wall (square cells along z). ``mirror``: the window is the
+    half tube on one side of the mirror plane through the axis and the patch centre (the patch scenes' one
+    symmetry, docs/model/mechanics.md), with u . n = 0 on its cut faces; the patch's angle must be a multiple of
+    90 degrees (n along x or y: a one-component Dirichlet condition). ``solver_kw`` goes to both
     solvers (``solver``, ``quadrature_degree``, ...); ``lumen_load``: both carry the lumen's pressure profile
     (:meth:`set_lumen_pressure`)."""
 
@@ -83,7 +100,7 @@ class SectionWindow:
                  length: float = 50.0, inner_radius: float = 2.5, wall_thickness: float = 0.5,
                  mesh_size: float = 0.125, n_r: int = 4, aspect: float = 4.0, patch_mesh_size: float | None = None,
                  section_cells: int = 4, cell: str = "tetrahedron", lumen_load: bool = False,
-                 cache_dir=None, **solver_kw):
+                 mirror: bool = False, cache_dir=None, **solver_kw):
         from dataclasses import replace
 
         from mpi4py import MPI
@@ -102,6 +119,7 @@ class SectionWindow:
         if patch is not None and not z_a + patch.r_max < patch.center_z < z_b - patch.r_max:
             raise ValueError(f"the patch (z = {patch.center_z} +- {patch.r_max} cm) must lie inside the window {window}")
         self.z_a, self.z_b, self.length = z_a, z_b, float(length)
+        self.mirror_normal, mirror_comp = mirror_plane(patch) if mirror else (None, None)
         ri, ro = float(inner_radius), float(inner_radius) + float(wall_thickness)
         self.r_inner, self.r_outer = ri, ro
         params = dict(params)
@@ -111,7 +129,7 @@ class SectionWindow:
         local = None if patch is None else replace(patch, center_z=patch.center_z - z_a)
         self.geometry = build_layered(length=z_b - z_a, inner_radius=ri, wall_thickness=float(wall_thickness),
                                       mesh_size=float(mesh_size), patch=local, n_r=int(n_r), aspect=float(aspect),
-                                      cell=cell, cache_dir=cache_dir,
+                                      cell=cell, cache_dir=cache_dir, mirror=bool(mirror),
                                       patch_mesh_size=float(mesh_size if patch_mesh_size is None else patch_mesh_size))
         self._g = None  # the end faces' prescribed displacement (a Function on the window's V_u)
 
@@ -121,7 +139,12 @@ class SectionWindow:
             facets = np.concatenate([self.geometry.facet_tags.find(TAGS[k]) for k in ("proximal", "distal")])
             dofs = fem.locate_dofs_topological(V_u, tdim - 1, facets)
             self._end_dofs = dofs
-            return [fem.dirichletbc(self._g, dofs)]
+            bcs = [fem.dirichletbc(self._g, dofs)]
+            if mirror_comp is not None:  # the cut faces: u . n = 0, n = +-e_x or +-e_y
+                cut = fem.locate_dofs_topological(V_u.sub(mirror_comp), tdim - 1,
+                                                  self.geometry.facet_tags.find(TAGS["mirror"]))
+                bcs.append(fem.dirichletbc(0.0, cut, V_u.sub(mirror_comp)))
+            return bcs
 
         self.window = MechanicsSolver.from_geometry(self.geometry, None, params, ends="none", dirichlet=ends,
                                                     **solver_kw)

@@ -179,6 +179,10 @@ class Scene:
 
             try:
                 window_bounds(self.patch_spec(), float(self.mechanics.window_margin), TUBE_LENGTH)
+                if self.mechanics.window_mirror:
+                    from colontwin.mechanics.window import mirror_plane
+
+                    mirror_plane(self.patch_spec())
             except ValueError as exc:
                 raise SceneError(f"scene {self.name}: mechanics.model = 'window': {exc}") from None
         if run.mode == "ep_only" and bool(self.ep.mechano_electric_feedback):

@@ -5,7 +5,8 @@ the whole tube as the (r, z) section and the wall around the patch in 3-D, layer
 
 * The window: the patch's axial extent (``geometry.patch``: center_z +- r_max) plus ``window_margin`` cm on each
   side, ``window_cells`` P2/P1 tetrahedral layers through the wall, ``window_mesh_size`` cm along z and
-  ``window_aspect`` times that around; the section: ``section_cells`` through the wall (square cells).
+  ``window_aspect`` times that around, and with ``window_mirror`` only its half on one side of the patch's mirror
+  plane; the section: ``section_cells`` through the wall (square cells).
   docs/benchmarks/patch_window.md measures these levels against the patch reference.
 * ``u_s`` (at the 3-D mesh's nodes, input order; or at the axial EP's stations ``u_s_z``) -> the section's nodes
   (:class:`colontwin.transfer.SectionInput`: the ring mean, or the axial interpolant) and the window's P1 nodes
@@ -55,7 +56,7 @@ class WindowMechanicsComponent(MechanicsDelegate, BlockComponent):
 
         from colontwin.mechanics.window import SectionWindow, WindowSensors
         from colontwin.parameters import resolve
-        from colontwin.sampling import PointSampler
+        from colontwin.sampling import sampler_for
         from colontwin.transfer import PointInput, SectionInput, SectionRevolve, node_permutation
 
         z_profile = np.zeros(0) if z_profile is None else np.asarray(z_profile, dtype=float)
@@ -70,7 +71,8 @@ class WindowMechanicsComponent(MechanicsDelegate, BlockComponent):
                                   length=geometry.length, inner_radius=geometry.inner_radius,
                                   wall_thickness=geometry.wall_thickness, mesh_size=float(m.window_mesh_size),
                                   n_r=int(m.window_cells), aspect=float(m.window_aspect),
-                                  section_cells=int(m.section_cells), lumen_load=bool(lumen_load), **solver_kw)
+                                  section_cells=int(m.section_cells), lumen_load=bool(lumen_load),
+                                  mirror=bool(m.window_mirror), **solver_kw)
         try:
             V3 = fem.functionspace(geometry.mesh, ("Lagrange", 1))
             n = V3.dofmap.index_map.size_local
@@ -87,7 +89,8 @@ class WindowMechanicsComponent(MechanicsDelegate, BlockComponent):
             self._revolve = SectionRevolve(sec.V_u, x)
             #: the run mesh's nodes inside the window read the window's displacement (its mesh is local: z - z_a)
             self._in = np.flatnonzero((x[:, 2] >= self.mech.z_a) & (x[:, 2] <= self.mech.z_b))
-            self._sample = PointSampler(self.mech.window.model.V_u, x[self._in] - np.array([0.0, 0.0, self.mech.z_a]))
+            self._sample = sampler_for(self.mech.window.model.V_u, x[self._in] - np.array([0.0, 0.0, self.mech.z_a]),
+                                       self.mech.mirror_normal)  # a half window: the other side by reflection
             self.sensors = self.mech.sensors
             self.profile = WindowSensors(self.mech, z_profile) if z_profile.size else None
         except BaseException:
