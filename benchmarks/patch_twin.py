@@ -3,7 +3,7 @@ window, beside their healthy run: the paper's patch studies as the twin reports 
 
     python benchmarks/patch_twin.py                  # run each scene (its own process, one at a time), report
     python benchmarks/patch_twin.py --only report    # the doc part from the stored outputs
-    python benchmarks/patch_twin.py --t-end 60 --H 0.05 --scenes stiff_patch   # the scenes' own settings
+    python benchmarks/patch_twin.py --t-end 60 --scenes stiff_patch   # 60 s (labelled ",t60"; --H too: ",H0.05")
 
 Each run is `colontwin run SCENE --preset quick --t-end T --H H` (the FMUs, the axial EP after the cached 550 s
 warm-up, the window at its default level, the one-way lumen); the healthy run of a patch scene is `healthy_window`
@@ -39,8 +39,16 @@ SCENES = {"stiff_patch": ((), "p: ~5 -> > 7 kPa over the patch (Fig. 6)"),
           "soft_patch_r2": (("geometry.r_max=2",), "p: ~5 -> < 3 kPa over the patch (Fig. 8)")}
 
 
-def _healthy_label(sets: tuple[str, ...]) -> str:
-    return HEALTHY + "".join(f",{s.split('.')[-1]}" for s in sets)
+#: the runs' series: (t_end s, H s); a series other than the first is labelled by its settings (",t60" ...)
+SERIES = ((20.0, 0.1), (60.0, 0.1))
+
+
+def _suffix(t_end: float, H: float) -> str:
+    return "" if (t_end, H) == SERIES[0] else f",t{t_end:g}" + ("" if H == SERIES[0][1] else f",H{H:g}")
+
+
+def _healthy_label(sets: tuple[str, ...], suffix: str = "") -> str:
+    return HEALTHY + "".join(f",{s.split('.')[-1]}" for s in sets) + suffix
 
 
 def _completed(folder: Path) -> bool:
@@ -74,39 +82,44 @@ def report() -> None:
 
     from colontwin.compare import compare_runs
 
-    rows = ["| scene | healthy run | rows (t s) | wall (s) | mechanics per step (s, solver) | Lame peak ratio | Lame gap (kPa) "
-            "| catheter peak ratio | catheter gap (kPa) | inner wall's largest inward displacement near the patch "
-            "(cm): healthy -> patch | Lame events' velocity (cm/s): healthy -> patch | the paper |",
+    rows = ["| scene | healthy run | rows (t s) | wall (s) | mechanics per step (s, solver, window) | Lame peak ratio "
+            "| Lame gap (kPa) | catheter peak ratio | catheter gap (kPa) | inner wall's largest inward displacement near "
+            "the patch (cm): healthy -> patch | Lame events' velocity (cm/s): healthy -> patch | the paper |",
             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     figures, ratios = [], {}
-    for scene, (sets, paper) in SCENES.items():
-        healthy = _healthy_label(sets)
-        if not all(_completed(OUT / x) for x in (scene, healthy)):
+    for (scene, (sets, paper)), suffix in ((x, _suffix(*series)) for series in SERIES for x in SCENES.items()):
+        healthy, label = _healthy_label(sets, suffix), scene + suffix
+        if not all(_completed(OUT / x) for x in (label, healthy)):
             continue
         res = {}
         for reading in ("lame", "catheter"):
-            res[reading] = compare_runs([str(OUT / healthy), str(OUT / scene)], reading, OUT / f"compare-{scene}-{reading}")
-        s = json.loads((OUT / scene / "summary.json").read_text())
+            res[reading] = compare_runs([str(OUT / healthy), str(OUT / label)], reading, OUT / f"compare-{label}-{reading}")
+        s = json.loads((OUT / label / "summary.json").read_text())
         steps = max(1, int(s["steps"]["mechanics_solves"]))
         eff = {k: v["runs"][1]["patch_effect"] for k, v in res.items()}
-        ratios[scene] = eff["lame"]["peak_ratio"]
+        ratios[scene + suffix] = eff["lame"]["peak_ratio"]
         cv = [res["lame"]["runs"][i]["metrics"].get("velocity_cm_s") for i in (0, 1)]
         patch = res["lame"]["runs"][1]["patch"]
-        drops = [_radius_drop(OUT / x, patch["center_z"], patch["r_max"]) for x in (healthy, scene)]
+        drops = [_radius_drop(OUT / x, patch["center_z"], patch["r_max"]) for x in (healthy, label)]
         t = res["lame"]["t_range_s"]
-        rows.append(f"| {scene} | {healthy} | {res['lame']['runs'][1]['rows']} ({t[0]:g}-{t[1]:g}) | {s['wall_s']:.0f} "
-                    f"| {s['timings']['mechanics_s'] / steps:.1f} ({s['mechanics']['solver']}) | {eff['lame']['peak_ratio']:.3f} "
+        window = "half" if s["configuration"].get("window_mirror") else "whole"
+        rows.append(f"| {label} | {healthy} | {res['lame']['runs'][1]['rows']} ({t[0]:g}-{t[1]:g}) | {s['wall_s']:.0f} "
+                    f"| {s['timings']['mechanics_s'] / steps:.1f} ({s['mechanics']['solver']}, {window}) "
+                    f"| {eff['lame']['peak_ratio']:.3f} "
                     f"| {eff['lame']['gap_depth_kPa']:.4f} | {eff['catheter']['peak_ratio']:.3f} "
                     f"| {eff['catheter']['gap_depth_kPa']:.4f} | {drops[0]:.4f} -> {drops[1]:.4f} "
                     f"| {_num(cv[0])} -> {_num(cv[1])} | {paper} |")
-        fig = ROOT / "docs" / "figures" / f"patch_twin_{scene}.png"
-        shutil.copy2(OUT / f"compare-{scene}-lame" / "compare.png", fig)
-        figures.append(f"![{scene} against {healthy}, Lame reading](../figures/{fig.name})")
+        fig = ROOT / "docs" / "figures" / f"patch_twin_{label.replace(',', '_')}.png"
+        shutil.copy2(OUT / f"compare-{label}-lame" / "compare.png", fig)
+        figures.append(f"![{label} against {healthy}, Lame reading](../figures/{fig.name})")
     if len(rows) == 2:
         return
     size = "; ".join(f"{k}: peak ratio {ratios[k]:.3f} at r_max 3, {ratios[k + '_r2']:.3f} at r_max 2, the patch's "
                      f"effect changed by {abs(ratios[k + '_r2'] - ratios[k]) / abs(ratios[k] - 1):.0%}"
                      for k in ("stiff_patch", "soft_patch") if k in ratios and k + "_r2" in ratios) or "no r_max = 2 run"
+    long = "; ".join(f"{k}: {ratios[k + ',t60']:.3f} over 60 s on the half window against {ratios[k]:.3f} over 20 s on "
+                     f"the whole one, the patch's effect changed by {abs(ratios[k + ',t60'] - ratios[k]) / abs(ratios[k] - 1):.0%}"
+                     for k in SCENES if k in ratios and k + ",t60" in ratios) or "no 60 s run"
     text = f"""# The patch scenes through the twin (the 3-D window)
 
 Generated by `benchmarks/patch_twin.py` ({machine()}). {__doc__.split(chr(10) + chr(10))[2]}
@@ -119,9 +132,12 @@ gap: the largest drop of that amplitude within 2 r_max of the patch centre (nega
 `colontwin compare` classes as propagating in the Lame map (1-3 per run here, most events are 'other': no CV
 measurement; the CV of the EP is the healthy one's by construction).
 Mechanics per step: the run's mechanics time over its solves (the window and the section) with its solver
-(`default` and `matfree` reach the same iterates to rounding, docs/benchmarks/window_solvers.md); the runs were
-made two or three side by side on the 2 cores, so the times compare the load as much as the solvers (the solver
-ratios measured in one series: window_solvers.md).
+(`default` and `matfree` reach the same iterates to rounding, docs/benchmarks/window_solvers.md) and its window
+(`whole`, or `half`: `window_mirror`, the patch scenes' default since, 2.6x faster a step in one series there, the
+same problem on half the dofs: its readings differ from the whole window's by the mesh, within 5 % of the patch
+reference, docs/benchmarks/patch_window.md); the runs were made two or three side by side on the 2 cores, so the
+times compare the load as much as the solvers. The rows labelled `,t60` are 60 s runs (600 steps at H = 0.1 s),
+each pair side by side; the first rows 20 s.
 
 {chr(10).join(figures)}
 
@@ -132,6 +148,11 @@ catheter reads the lumen's pressure, set by the ring-mean inner radius, which a 
 circumference barely changes. The paper's figures show the mechanics' hydrostatic pressure p over the patch (~5 ->
 > 7 kPa stiff, ~5 -> < 3 kPa soft); docs/benchmarks/patch_window.md reads p at the patch's centre on the same
 window (x1.28 stiff, x0.45 soft, at ~10x lower magnitudes: the documented Lame-peak gap, not tuned).
+*60 s.* The Lame peak ratios of the 60 s runs: {long}. The patch front's error in the patch's effect is 3-5 %
+(docs/benchmarks/patch_window.md). The 60 s runs differ from the 20 s ones twice: the record (three periods of the
+slow wave against one, and the peak ratio is the largest over more events) and the window (half against whole).
+Which of the two moves the stiff patch's reading is not separated here; both readings keep the direction and
+about the size the front gives (x1.18 and x0.86 on its samples).
 *Patch size.* The paper (its paragraph 'The role of patch geometry and stiffness') finds that the patch size (r_max 2 or
 3 cm) does not alter the motility, which the material rules. Ours, in the Lame reading ({size}): the
 size moves the effect in the material's direction by a part of it, the material sets it. The
@@ -155,10 +176,11 @@ def main(argv=None) -> None:
     ap.add_argument("--H", type=float, default=0.1)
     args = ap.parse_args(argv)
     if args.only in (None, "runs"):
+        suffix = _suffix(args.t_end, args.H)
         for scene in args.scenes:
             sets = SCENES[scene][0]
-            run(_healthy_label(sets), HEALTHY, sets, args.t_end, args.H)
-            run(scene, scene, (), args.t_end, args.H)
+            run(_healthy_label(sets, suffix), HEALTHY, sets, args.t_end, args.H)
+            run(scene + suffix, scene, (), args.t_end, args.H)
     if args.only in (None, "report"):
         sys.path.insert(0, str(HERE))
         report()
