@@ -148,11 +148,13 @@ catheter reads the lumen's pressure, set by the ring-mean inner radius, which a 
 circumference barely changes. The paper's figures show the mechanics' hydrostatic pressure p over the patch (~5 ->
 > 7 kPa stiff, ~5 -> < 3 kPa soft); docs/benchmarks/patch_window.md reads p at the patch's centre on the same
 window (x1.28 stiff, x0.45 soft, at ~10x lower magnitudes: the documented Lame-peak gap, not tuned).
-*60 s.* The Lame peak ratios of the 60 s runs: {long}. The patch front's error in the patch's effect is 3-5 %
-(docs/benchmarks/patch_window.md). The 60 s runs differ from the 20 s ones twice: the record (three periods of the
-slow wave against one, and the peak ratio is the largest over more events) and the window (half against whole).
-Which of the two moves the stiff patch's reading is not separated here; both readings keep the direction and
-about the size the front gives (x1.18 and x0.86 on its samples).
+*60 s.* The Lame peak ratios of the 60 s runs: {long}. The 60 s runs differ from the 20 s ones twice: the record
+(three periods of the slow wave against one) and the window (half against whole). Over the first 20 s of both
+({_half_vs_whole()}) the half window's Lame map is within 0.4 % of the whole one's and its patch-effect map within
+3-4 % (the patch front: 3.1 % and 4.8 % against the reference, docs/benchmarks/patch_window.md), while the peak
+ratio, a maximum over a few events above a detected baseline, can move by more (the stiff patch's): that metric
+varies more between the two windows than the maps do. Both readings keep the direction and about the size the front gives
+(x1.18 and x0.86 on its samples).
 *Patch size.* The paper (its paragraph 'The role of patch geometry and stiffness') finds that the patch size (r_max 2 or
 3 cm) does not alter the motility, which the material rules. Ours, in the Lame reading ({size}): the
 size moves the effect in the material's direction by a part of it, the material sets it. The
@@ -162,6 +164,42 @@ window's samples did not show that for the soft pair (docs/benchmarks/patch_wind
 H = 0.1 s).
 """
     write_part("patch_twin", text)
+
+
+def _half_vs_whole() -> str:
+    """The 60 s half-window runs' first 20 s against the 20 s whole-window runs (the start-up row dropped): relative
+    L2 of the Lame map and of the patch's effect map (scene - healthy), and compare's peak ratio of both."""
+    from colontwin.compare import compare_runs
+
+    def lame(label: str) -> np.ndarray:
+        a = np.loadtxt(OUT / label / "hrm_lame.csv", delimiter=",", skiprows=1, ndmin=2)
+        return a[a[:, 0] <= SERIES[0][0] + 1e-9][1:, 1:]
+
+    rel = lambda a, b: np.linalg.norm(a - b) / np.linalg.norm(b)  # noqa: E731
+    parts = []
+    for scene in SCENES:
+        labels = (HEALTHY, scene, f"{HEALTHY},t60", f"{scene},t60")
+        if not all(_completed(OUT / x) for x in labels):
+            continue
+        hw, pw, hh, ph = (lame(x) for x in labels)
+        n = min(len(hw), len(hh))
+        first = OUT / f"compare-{scene},t60-first20"
+        trunc = []
+        for label in labels[2:]:  # the 60 s runs cut to the first series' t_end, for compare's peak ratio
+            d = first / label
+            d.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(OUT / label / "summary.json", d / "summary.json")
+            for name in ("hrm.csv", "hrm_lame.csv", "radii.csv"):
+                a = np.loadtxt(OUT / label / name, delimiter=",", skiprows=1, ndmin=2)
+                head = (OUT / label / name).read_text().splitlines()[0]
+                np.savetxt(d / name, a[a[:, 0] <= SERIES[0][0] + 1e-9], delimiter=",", header=head, comments="",
+                           fmt="%.6g")
+            trunc.append(str(d))
+        peak = compare_runs(trunc, "lame", first / "lame")["runs"][1]["patch_effect"]["peak_ratio"]
+        whole = json.loads((OUT / f"compare-{scene}-lame" / "compare.json").read_text())["runs"][1]["patch_effect"]
+        parts.append(f"{scene}: Lame map {rel(ph[:n], pw[:n]):.2%} apart, patch-effect map {rel(ph[:n] - hh[:n], pw[:n] - hw[:n]):.1%}, "
+                     f"peak ratio {peak:.3f} half against {whole['peak_ratio']:.3f} whole")
+    return "; ".join(parts) or "no pair of both series"
 
 
 def _num(x) -> str:
