@@ -177,8 +177,8 @@ def _half_vs_whole() -> str:
 
     rel = lambda a, b: np.linalg.norm(a - b) / np.linalg.norm(b)  # noqa: E731
     parts = []
-    for scene in SCENES:
-        labels = (HEALTHY, scene, f"{HEALTHY},t60", f"{scene},t60")
+    for scene, (sets, _) in SCENES.items():
+        labels = (_healthy_label(sets), scene, _healthy_label(sets, ",t60"), f"{scene},t60")
         if not all(_completed(OUT / x) for x in labels):
             continue
         hw, pw, hh, ph = (lame(x) for x in labels)

@@ -313,8 +313,9 @@ READING = """**Reading the tables.**
   window: 20 s of `soft_patch_r2` on the whole one in 24 min (6.3 s a step).
 * *Issue 20's targets on the window:* within 5 % of the converged section on the healthy tube in both readings: met
   at `layers6` and `layers6-half`. 60 s of a patch scene within 5 % of its reference in under 30 min:
-  missed by ~1.1-1.2x: 60 s at H = 0.1 s through the twin in 33-34 min (the Lame reading within 5 %; the catheter at
-  H = 0.1 s carries the healthy front's 8 % H error), at the scenes' H = 0.05 s ~55 min (1200 steps at ~2.7 s), ~1.8x.
+  at H = 0.1 s through the twin met for `stiff_patch_r2` (27.5 min), missed by ~1.1x for the r_max = 3 scenes (33-34
+  min); the Lame reading is within 5 %, the catheter at H = 0.1 s carries the healthy front's 8 % H error; at the
+  scenes' H = 0.05 s ~55 min (1200 steps at ~2.7 s), ~1.8x over.
   10x faster than `solver = paper` on the same mesh: met, 25x with `matfree` (docs/benchmarks/window_solvers.md).
   Peak memory at most 16 GB: `layers6-half` 2.6 GB, `layers6` 6.4 GB, the reference level 12.9 GB.
 * *Sampling:* 21 samples 0.5 s apart undersample the envelopes (the zig-zag in the figure); the error is common to
