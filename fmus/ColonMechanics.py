@@ -17,7 +17,8 @@ Thin adapter, no physics. Interface (1-based flattened blocks, nodes in the mesh
   named solver configuration; model: 'full' (3-D on the baked mesh) or 'axisymmetric' (the (r, z) section of the
   baked tube with section_cells through the wall, ``colontwin.twin.section``: same blocks, one rank, no
   patch; 'window': the section and a 3-D window around the baked patch, ``colontwin.twin.window``, placed and
-  meshed by window_margin, window_cells, window_mesh_size, window_aspect: same blocks, one rank)) and the patch
+  meshed by window_margin, window_cells, window_mesh_size, window_aspect, window_mirror (its half): same blocks,
+  one rank)) and the patch
   group (patch_enabled, mu_patch, alpha_patch_factor) of ``colontwin.parameters``;
 * constants: ``n_nodes``, ``length``, ``inner_radius``, ``wall_thickness``, ``patch_center_z``, ``sensor_z[1..36]``,
   ``preset``;
