@@ -36,7 +36,9 @@ R_INNER = 2.5  # cm: the rest inner radius of every preset (colontwin.geometry.b
 SCENES = {"stiff_patch": ((), "p: ~5 -> > 7 kPa over the patch (Fig. 6)"),
           "soft_patch": ((), "p: ~5 -> < 3 kPa over the patch (Fig. 8)"),
           "stiff_patch_r2": (("geometry.r_max=2",), "p: ~5 -> > 7 kPa over the patch (Fig. 6)"),
-          "soft_patch_r2": (("geometry.r_max=2",), "p: ~5 -> < 3 kPa over the patch (Fig. 8)")}
+          "soft_patch_r2": (("geometry.r_max=2",), "p: ~5 -> < 3 kPa over the patch (Fig. 8)"),
+          "non_cellularized": ((), "p as the stiff patch's (Fig. 6); the wave slowed and reduced over the patch, "
+                               "wavebreaks, a gap in the p_i traces (Fig. NonDiffReact)")}
 
 
 #: the runs' series: (t_end s, H s); a series other than the first is labelled by its settings (",t60" ...)

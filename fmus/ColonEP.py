@@ -6,7 +6,8 @@ Thin adapter, no physics. Interface (1-based flattened blocks, nodes in the mesh
 
 * input ``displacement[1..3N]`` (cm, x y z per node): read only with ``mechano_electric_feedback``;
 * outputs ``u_s[1..N]`` (SMC potential, -; built for the axial EP with the section mechanics: at the axial EP's
-  ``ep_axial_cells + 1`` nodes, ``colontwin.twin.axial``), ``u_s_sensor[1..36]``, ``u_i_sensor[1..36]`` (ring
+  ``ep_axial_cells + 1`` nodes, ``colontwin.twin.axial``; for the window EP those, then the window EP's nodes of
+  ``resources/ep_window.msh``, ``colontwin.twin.ep_window``), ``u_s_sensor[1..36]``, ``u_i_sensor[1..36]`` (ring
   means at mid-wall);
 * parameters: the EP group of ``colontwin.parameters`` (Table 1, eps_i(z), patch factors, dt, feedback switch),
   ``patch_enabled``, and ``warmup`` (s, EP-only entrainment from rest before t = 0; cached on disk);
@@ -41,6 +42,12 @@ class ColonEP(ComponentSlave):
         self.axial_cells = int(self.config.get("ep_axial_cells") or 0)
         self.u_s_axial = bool(self.config.get("u_s_axial", False))
         n_u_s = self.axial_cells + 1 if self.u_s_axial else None
+        #: the window EP (scene [ep] mesh_preset = 'window', colontwin.twin.ep_window): its mesh, baked in
+        self.window_msh = self.config.get("ep_window")
+        if self.window_msh:
+            from colontwin.twin.ep_window import window_exchange_size
+
+            n_u_s = window_exchange_size(self.axial_cells, int(self.config["ep_window_nodes"]))
         self.register_interface(ep_interface(self.baked.n_nodes, n_u_s))
 
     def component_factory(self):
@@ -52,4 +59,6 @@ class ColonEP(ComponentSlave):
             "msh": str(self.baked.msh), "params": resolve("ep", self.parameter_values("ep")).as_dict(),
             "ep_msh": str(self.resource_path(ep_mesh)) if ep_mesh else None,
             "patch_enabled": self.param("patch_enabled"), "warmup": self.param("warmup"),
-            "sensor_z": self.baked.sensor_z, "axial_cells": self.axial_cells or None, "u_s_axial": self.u_s_axial})
+            "sensor_z": self.baked.sensor_z, "axial_cells": self.axial_cells or None, "u_s_axial": self.u_s_axial,
+            "window_msh": str(self.resource_path(self.window_msh)) if self.window_msh else None,
+            "window_z": self.config.get("ep_window_z")})

@@ -54,12 +54,21 @@ class ColonMechanics(ComponentSlave):
         #: u_s at the axial EP's nodes (built for the axial EP with the section mechanics, colontwin.twin.axial)
         cells = int(self.config.get("ep_axial_cells") or 0) if self.config.get("u_s_axial") else 0
         self.u_s_z = None
+        #: u_s at the axial EP's nodes and then the window EP's (the window EP, colontwin.twin.ep_window)
+        self.window_msh = self.config.get("ep_window")
+        if self.window_msh:
+            cells = int(self.config["ep_axial_cells"])
         if cells:
             from colontwin.twin.axial import axial_nodes
 
             self.u_s_z = axial_nodes(float(self.baked.meta["length"]), cells)
+        n_u_s = None if self.u_s_z is None else self.u_s_z.size
+        if self.window_msh:
+            from colontwin.twin.ep_window import window_exchange_size
+
+            n_u_s = window_exchange_size(cells, int(self.config["ep_window_nodes"]))
         self.register_interface(mechanics_interface(self.baked.n_nodes, self.baked.n_profile, self.lumen_load, rest,
-                                                    None if self.u_s_z is None else self.u_s_z.size))
+                                                    n_u_s))
 
     def component_factory(self):
         from colontwin.fmi.component import ComponentFactory
@@ -69,4 +78,6 @@ class ColonMechanics(ComponentSlave):
                   **resolve("patch", self.parameter_values("patch")).as_dict()}
         return ComponentFactory("colontwin.twin.baked", "mechanics_component", {
             "msh": str(self.baked.msh), "params": params, "sensor_z": self.baked.sensor_z,
-            "z_profile": self.baked.z_profile, "lumen_load": self.lumen_load, "u_s_z": self.u_s_z})
+            "z_profile": self.baked.z_profile, "lumen_load": self.lumen_load, "u_s_z": self.u_s_z,
+            "u_s_window_msh": str(self.resource_path(self.window_msh)) if self.window_msh else None,
+            "u_s_window_z_a": (self.config.get("ep_window_z") or [None])[0]})

@@ -125,6 +125,10 @@ def test_the_patch_scenes_resolve_to_the_window_on_the_axial_ep():
     with pytest.raises(SceneError, match="depends on z alone"):  # a non-cellularized patch needs a 3-D EP
         scenes.resolve_plan(scenes.load("non_cellularized", {"mechanics": {"model": "window"},
                                                              "ep": {"mesh_preset": "axial"}}), "quick")
+    plan = scenes.resolve_plan(scenes.load("non_cellularized"), "quick")  # ... the window EP around it
+    assert (plan.mechanics_model, plan.ep_preset, plan.ep_axial_cells, plan.u_s_axial) == ("window", "window", 1600, False)
+    with pytest.raises(SceneError, match="needs \\[mechanics\\] model = 'window'"):  # it shares the mechanics' window
+        scenes.resolve_plan(scenes.load("non_cellularized", {"mechanics": {"model": "full"}}), "quick")
 
 
 def test_a_window_run_states_the_patch_front_error():

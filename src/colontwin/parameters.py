@@ -103,10 +103,18 @@ EP = _table(
     # colontwin.geometry.PRESETS (not imported here: this table has no dolfinx)
     Param("mesh_preset", "same", "-", "geometry preset of the EP mesh ('same': the mechanics mesh); u_s is "
           "interpolated to the mechanics nodes each step (colontwin.twin.transfer); 'axial': the EP on the tube's "
-          "axis, exact where it does not depend on the angle (colontwin.twin.axial)",
-          kind="enum", choices=("same", "quick", "default", "fine", "axial")),
-    Param("axial_cells", 1600, "-", "P1 cells of the axial EP mesh over the tube length (mesh_preset = 'axial'; "
-          "baked into the FMUs at build time)", lo=1, kind="int"),
+          "axis, exact where it does not depend on the angle (colontwin.twin.axial); 'window': the axial EP and a 3-D "
+          "EP of the mechanics' window around a patch that changes the EP (colontwin.ep.window; mechanics.model = "
+          "'window')", kind="enum", choices=("same", "quick", "default", "fine", "axial", "window")),
+    Param("axial_cells", 1600, "-", "P1 cells of the axial EP mesh over the tube length (mesh_preset = 'axial' or "
+          "'window'; baked into the FMUs at build time)", lo=1, kind="int"),
+    # the window EP's mesh (mesh_preset = 'window'; baked at build time): docs/benchmarks/ep_window.md
+    Param("window_mesh_size", 0.125, "cm", "the window EP's cell size along z and around (mesh_preset = 'window')",
+          lo=0, lo_open=True),
+    Param("window_layers", 4, "-", "the window EP's cells through the wall (mesh_preset = 'window')", lo=2,
+          kind="int"),
+    Param("window_overlap", 0.5, "cm", "the window EP's end zones, where the axial EP's state is imposed "
+          "(mesh_preset = 'window')", lo=0, lo_open=True),
 )
 
 #: why alpha < 1: the singular F_a (eq. 3); the literal activation's tighter limit is checked with gamma_max

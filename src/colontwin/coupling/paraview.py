@@ -44,7 +44,8 @@ class FieldWriter:
     def write(self, t: float, u_s_nodes: np.ndarray, displacement_nodes: np.ndarray) -> None:
         """Append time ``t`` (s): ``u_s_nodes`` (N,) and ``displacement_nodes`` (3N,) or (N, 3), input order."""
         if self._from_axial is not None:
-            self.u_s.x.array[:] = self._from_axial @ np.asarray(u_s_nodes)
+            # the axial part (a window EP's exchange carries its window's nodes after it: not on this mesh)
+            self.u_s.x.array[:] = self._from_axial @ np.asarray(u_s_nodes)[:self._from_axial.shape[1]]
         else:
             self.u_s.x.array[:] = np.asarray(u_s_nodes)[self.perm]
         d = np.asarray(displacement_nodes).reshape(-1, 3)

@@ -60,9 +60,9 @@ def inprocess_components(plan: RunPlan, scene: Scene, geometry=None) -> tuple[li
     mesh with the patch of ``scene``, the scene the plan was resolved from and whose physics parameters the
     components read); returns (steppers, geometry)."""
     from colontwin.coupling.inprocess import ComponentStepper
-    from colontwin.twin.axial import u_s_stations
     from colontwin.twin.baked import mechanics_class
     from colontwin.twin.components import LumenComponent
+    from colontwin.twin.ep_window import exchange_kw
     from colontwin.twin.names import LABELS
     from colontwin.twin.specs import run_geometry
     from colontwin.twin.transfer import ep_component
@@ -72,8 +72,7 @@ def inprocess_components(plan: RunPlan, scene: Scene, geometry=None) -> tuple[li
     z = np.array(plan.sensor_z)
     mechanics = mechanics_class(plan.mechanics_model)  # 3-D, the (r, z) section or the section with the window
     z_profile = np.array(plan.z_profile) if plan.has_lumen else None
-    axial = u_s_stations(plan, geo.length)  # u_s at the axial EP's nodes (None: at the 3-D mesh's nodes)
-    mech_kw = {} if axial is None else {"u_s_z": axial}
+    mech_kw = exchange_kw(plan, scene, geo)  # u_s at the axial EP's (and the window EP's) nodes, or the mesh's
     made = {"ColonEP": lambda: ep_component(plan, scene, geo, patch_enabled=scene.patch.patch_enabled,
                                             warmup=plan.warmup, sensor_z=z),
             "ColonMechanics": lambda: mechanics(geo, scene.mechanics_params(), sensor_z=z,
@@ -184,11 +183,14 @@ class TwinPlan:
         if not (self.fields and self.comm.rank == 0):
             return []
         from colontwin.coupling.paraview import FieldWriter
-        from colontwin.twin.axial import u_s_stations
+        from colontwin.twin.axial import axial_nodes, u_s_stations
+        from colontwin.twin.names import WINDOW
 
         resume = self.resume
         folder = self.out_dir / ("fields" if resume is None else f"fields_from_step{resume.step}")
-        return [FieldWriter(system.msh, folder, u_s_z=u_s_stations(self.plan, system.length))]
+        u_s_z = (axial_nodes(system.length, self.plan.ep_axial_cells) if self.plan.ep_preset == WINDOW
+                 else u_s_stations(self.plan, system.length))  # the window EP's: its axial part
+        return [FieldWriter(system.msh, folder, u_s_z=u_s_z)]
 
     def strong(self, system: System) -> StrongGroup | None:
         if not self.plan.two_way:

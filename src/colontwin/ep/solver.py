@@ -63,6 +63,8 @@ class EPSolver:
     patch_cells: local indices of the patch cells (D and reaction factors apply there when ``patch_enabled``).
     petsc_options: options of both diffusion KSPs (default :data:`DEFAULT_PETSC_OPTIONS`).
     axis: index of the axial coordinate z (default 2 for 3-D geometry, else 0); z is measured from the mesh minimum.
+    z_offset: the tube coordinate (cm) of the mesh's minimum z: a mesh of a segment of a longer tube (a window)
+        reads eps_i(z + z_offset) of the tube of ``length`` (which must then be given).
     source: optional ``source(t) -> {field: nodal array or float}`` added to the reaction term of that field at
         t^n (the paper's I_stim; also the manufactured-solution source). Not multiplied by the patch factor.
     cache_dir: where :meth:`warm_up` looks for / stores the entrained state (default :func:`colontwin.ep.warmup.default_cache_dir`).
@@ -73,7 +75,8 @@ class EPSolver:
                  patch_cells: np.ndarray | None = None, patch_enabled: bool = True,
                  petsc_options: dict | None = None, axis: int | None = None,
                  source: Callable[[float], Mapping[str, Any]] | None = None,
-                 cache_dir: str | os.PathLike | None = None, allow_unstable_dt: bool = False):
+                 cache_dir: str | os.PathLike | None = None, allow_unstable_dt: bool = False,
+                 z_offset: float = 0.0):
         self.params = resolve("ep", _as_dict(params))
         p = self.params.values
         self.dt = float(p["dt"])
@@ -94,8 +97,10 @@ class EPSolver:
         self.axis = (2 if mesh.geometry.dim == 3 else 0) if axis is None else int(axis)
         z = self.V.tabulate_dof_coordinates()[:, self.axis]
         z0, z1 = global_min(self.comm, z), global_max(self.comm, z)
+        if z_offset != 0.0 and length is None:
+            raise ValueError("EPSolver: a z_offset needs the tube's length")
         self.length = float(length) if length is not None else z1 - z0
-        self.z = z - z0
+        self.z = z - z0 + float(z_offset)
         self.eps_i = eps_i_nodes(p, self.z, self.length)
 
         # --- patch: DG0 indicator, diffusion factor per cell, reaction factor per node ---------------------------

@@ -23,7 +23,8 @@ from colontwin import paths
 log = logging.getLogger(__name__)
 
 #: parameters that do not change the EP-only warm-up trajectory (the mesh itself is in the solver's fingerprint)
-_NOT_IN_KEY = ("mechano_electric_feedback", "mesh_preset", "axial_cells")
+_NOT_IN_KEY = ("mechano_electric_feedback", "mesh_preset", "axial_cells", "window_mesh_size", "window_layers",
+               "window_overlap")
 
 
 def default_cache_dir() -> Path:

@@ -32,7 +32,7 @@ from dolfinx import fem
 
 from colontwin.manometry.sensor_interface import WallSensors
 
-__all__ = ["SectionWindow", "WindowSensors", "mirror_plane"]
+__all__ = ["SectionWindow", "WindowSensors", "mirror_plane", "window_bounds"]
 
 
 class WindowSensors(WallSensors):
@@ -65,6 +65,17 @@ class WindowSensors(WallSensors):
 
     def sigma_c(self) -> np.ndarray:
         return self._merge(self.section.sigma_c(), self.window.sigma_c() if self.window is not None else None)
+
+def window_bounds(patch, margin: float, length: float) -> tuple[float, float]:
+    """[z_a, z_b] (cm) of the window around ``patch`` (a :class:`colontwin.geometry.PatchSpec`): its axial extent
+    center_z +- r_max plus ``margin`` on each side; ValueError when that leaves the tube (0, ``length``)."""
+    z_a = float(patch.center_z) - float(patch.r_max) - float(margin)
+    z_b = float(patch.center_z) + float(patch.r_max) + float(margin)
+    if not 0.0 < z_a < z_b < float(length):
+        raise ValueError(f"the window around the patch (z = {patch.center_z:g} +- {patch.r_max:g} cm, margin "
+                         f"{margin:g} cm) is [{z_a:g}, {z_b:g}] cm, outside the tube (0, {length:g}): reduce "
+                         "mechanics.window_margin or move the patch")
+    return z_a, z_b
 
 
 def mirror_plane(patch) -> tuple[np.ndarray, int]:

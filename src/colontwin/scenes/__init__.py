@@ -174,8 +174,8 @@ class Scene:
             raise SceneError(f"scene {self.name}: mechanics.model = {self.mechanics.model!r} (the (r, z) section) runs "
                              f"on one rank: set run.fmu_ranks = 1 (it is {run.fmu_ranks})")
         if self.mechanics.model == "window" and run.mode != "ep_only":
+            from colontwin.mechanics.window import window_bounds
             from colontwin.scenes.plan import TUBE_LENGTH
-            from colontwin.twin.window import window_bounds
 
             try:
                 window_bounds(self.patch_spec(), float(self.mechanics.window_margin), TUBE_LENGTH)

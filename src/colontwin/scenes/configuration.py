@@ -16,9 +16,11 @@ from colontwin.scenes.studies import STUDIES
 
 #: scene settings that do not change the maps of the window a front compares (bookkeeping, the window's length)
 #: (the EP's mesh is in the key as the resolved ``meshes``, not as the scene's ``mesh_preset`` spelling)
-#: (with the axial EP, ``meshes.ep`` is 'axial/<axial_cells>'; ``axial_cells`` changes nothing on a 3-D EP mesh)
+#: (with the axial EP, ``meshes.ep`` is 'axial/<axial_cells>'; ``axial_cells`` changes nothing on a 3-D EP mesh;
+#: with the window EP it is 'window/<axial_cells>/<window_mesh_size>/<window_layers>/<window_overlap>')
+WINDOW_EP_KEYS = ("window_mesh_size", "window_layers", "window_overlap")
 NOT_IN_KEY = {"run": ("t_end", "checkpoint_every", "fmu_ranks", "max_halvings", "mode"),
-              "ep": ("mesh_preset", "axial_cells")}
+              "ep": ("mesh_preset", "axial_cells", *WINDOW_EP_KEYS)}
 
 
 def _ep_mesh(scene, preset: str, ep_preset: str | None) -> str:
@@ -45,6 +47,8 @@ def settings_key(scene, preset: str, ep_preset: str | None = None) -> str:
                 values.pop(k, None)
         data[name] = values
     ep_mesh, mech_mesh = _ep_mesh(scene, preset, ep_preset), preset
+    if ep_mesh == "window":
+        ep_mesh = "/".join(["window", str(int(scene.ep.axial_cells)), *(f"{getattr(scene.ep, k):g}" for k in WINDOW_EP_KEYS)])
     if ep_mesh == "axial":
         ep_mesh = f"axial/{int(scene.ep.axial_cells)}"
         if scene.mechanics.model == "axisymmetric":  # no 3-D mesh reaches the maps: it only carries the fields

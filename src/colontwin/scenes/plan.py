@@ -19,7 +19,7 @@ from typing import Any, Mapping
 
 from colontwin.errors import SceneError
 from colontwin.parameters import SECTION_MODELS
-from colontwin.twin.names import AXIAL, DISPLACEMENT_LINK, R_PROFILE_LINK, SLAVES, TWO_WAY_LINK, U_S_LINK
+from colontwin.twin.names import AXIAL, DISPLACEMENT_LINK, R_PROFILE_LINK, SLAVES, TWO_WAY_LINK, U_S_LINK, WINDOW
 
 __all__ = ["COMPONENTS", "RunPlan", "check_axisymmetric_ep", "resolve_plan"]
 
@@ -103,7 +103,7 @@ def _run_mesh(scene, preset: str, twin_run: bool) -> str:
     interpolation onto a coarser exchange mesh (on the front that interpolation costs 17 % (quick), 6.5 % (default)
     of the Lame map: docs/benchmarks.md, the front against the axisymmetric reference)."""
     ep_mesh = str(scene.ep.mesh_preset)
-    if twin_run and str(scene.mechanics.model) == "axisymmetric" and ep_mesh not in ("same", AXIAL):
+    if twin_run and str(scene.mechanics.model) == "axisymmetric" and ep_mesh not in ("same", AXIAL, WINDOW):
         return ep_mesh
     return preset
 
@@ -139,6 +139,20 @@ def check_axisymmetric_ep(scene) -> None:
     if why:
         raise SceneError(f"scene {scene.name}: [ep] mesh_preset = 'axial' needs an EP that depends on z alone, but "
                          f"{' and '.join(why)}; use a 3-D EP mesh ('same', 'quick', 'default' or 'fine')")
+
+
+def check_window_ep(scene) -> None:
+    """:class:`SceneError` unless ``scene`` can run the window EP (``[ep] mesh_preset = 'window'``,
+    :mod:`colontwin.twin.ep_window`): the mechanics' window (``[mechanics] model = 'window'``, whose window the EP
+    shares) and no mechano-electric feedback."""
+    why = []
+    if str(scene.mechanics.model) != "window":
+        why.append(f"[mechanics] model = 'window' (the window EP shares the mechanics' window; the scene has "
+                   f"{str(scene.mechanics.model)!r})")
+    if bool(scene.ep.mechano_electric_feedback):
+        why.append("the mechano-electric feedback is on (the window EP has none)")
+    if why:
+        raise SceneError(f"scene {scene.name}: [ep] mesh_preset = 'window' needs {' and '.join(why)}")
 
 
 def _links(scene, components: tuple[str, ...], coupling: str) -> tuple[Link, ...]:
@@ -208,6 +222,8 @@ def resolve_plan(scene, preset: str = "quick", *, t_end: float | None = None,
     ep_own = _ep_own(scene, run_mesh, ep_only)
     if twin_run and ep_own == AXIAL:
         check_axisymmetric_ep(scene)
+    if twin_run and ep_own == WINDOW:
+        check_window_ep(scene)
     if study:
         components: tuple[str, ...] = ()
     elif ep_only:
@@ -221,7 +237,7 @@ def resolve_plan(scene, preset: str = "quick", *, t_end: float | None = None,
     return RunPlan(
         scene=scene.name, mode=mode, components=components, links=_links(scene, components, coupling),
         parameters=_frozen(_parameters(scene)), preset=run_mesh, ep_preset=ep_own,
-        ep_mesh_preset=str(scene.ep.mesh_preset), ep_axial_cells=int(scene.ep.axial_cells) if axial else 0,
+        ep_mesh_preset=str(scene.ep.mesh_preset), ep_axial_cells=int(scene.ep.axial_cells) if ep_own in (AXIAL, WINDOW) else 0,
         u_s_axial=axial and model in SECTION_MODELS, mechanics_model=model, lumen_coupling=coupling,
         n_profile=n_profile, H=float(run.H), t_end=float(run.t_end if t_end is None else t_end),
         warmup=float(run.warmup), ep_dt=float(scene.ep.dt), max_halvings=int(run.max_halvings),

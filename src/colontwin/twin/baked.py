@@ -94,16 +94,29 @@ def load_geometry(msh: str | Path, comm=None):
 
 def ep_component(comm=None, buffers: Mapping[str, np.ndarray] | None = None, *, msh: str,
                  params: Mapping[str, Any], patch_enabled: bool, warmup: float, sensor_z, ep_msh: str | None = None,
-                 axial_cells: int | None = None, u_s_axial: bool = False):
+                 axial_cells: int | None = None, u_s_axial: bool = False, window_msh: str | None = None,
+                 window_z=None):
     """:class:`colontwin.twin.components.EPComponent` on the mesh ``msh`` (ColonEP's factory); with ``ep_msh`` (the
     scene's ``[ep] mesh_preset``) :class:`colontwin.twin.transfer.TransferredEP` on that mesh, exchanging at the
     nodes of ``msh`` (serial: the node transfer is); with ``axial_cells`` (``mesh_preset = 'axial'``)
-    :class:`colontwin.twin.axial.AxialEPComponent`, exchanging at its own nodes (``u_s_axial``) or at msh's."""
+    :class:`colontwin.twin.axial.AxialEPComponent`, exchanging at its own nodes (``u_s_axial``) or at msh's; with
+    ``window_msh`` (``mesh_preset = 'window'``) :class:`colontwin.twin.ep_window.WindowEPComponent` on that mesh at
+    ``window_z`` = (z_a, z_b) (cm)."""
     from colontwin.twin.components import EPComponent
     from colontwin.twin.transfer import TransferredEP
 
     kw = {"patch_enabled": bool(patch_enabled), "warmup": float(warmup),
           "sensor_z": np.asarray(sensor_z, dtype=float), "buffers": buffers}
+    if window_msh:
+        from colontwin.transfer import p1_nodes
+        from colontwin.twin.ep_window import WindowEPComponent
+
+        geometry = load_geometry(msh)
+        _, perm = p1_nodes(geometry)
+        return WindowEPComponent(load_geometry(window_msh), dict(params), window=tuple(window_z),
+                                 length=geometry.length, cells=int(axial_cells), n_nodes=perm.size,
+                                 warmup=float(warmup), sensor_z=kw["sensor_z"], patch_enabled=bool(patch_enabled),
+                                 buffers=buffers)
     if axial_cells:
         from colontwin.transfer import node_coordinates, p1_nodes
         from colontwin.twin.axial import AxialEPComponent, axial_nodes
@@ -123,7 +136,7 @@ def ep_component(comm=None, buffers: Mapping[str, np.ndarray] | None = None, *, 
 
 def mechanics_component(comm=None, buffers: Mapping[str, np.ndarray] | None = None, *, msh: str,
                         params: Mapping[str, Any], sensor_z, z_profile=None, lumen_load: bool = False,
-                        u_s_z=None):
+                        u_s_z=None, u_s_window_msh: str | None = None, u_s_window_z_a: float | None = None):
     """ColonMechanics' factory: :class:`colontwin.twin.components.MechanicsComponent` on the mesh ``msh``, or with
     ``params['model']`` 'axisymmetric' or 'window' (:func:`mechanics_class`) the (r, z) section of its tube (with the
     3-D window around its patch; the same blocks at ``msh``'s nodes, u_s at the axial stations ``u_s_z`` when given;
@@ -137,6 +150,8 @@ def mechanics_component(comm=None, buffers: Mapping[str, np.ndarray] | None = No
         if comm is not None and comm.size > 1:
             raise ValueError(f"ColonMechanics with model = {model!r} runs on one rank (ranks = 1): the (r, z) "
                              "section is serial")
+        if u_s_window_msh:  # the window EP's exchange (colontwin.twin.ep_window)
+            kw["u_s_window"] = (load_geometry(u_s_window_msh), float(u_s_window_z_a))
         return mechanics_class(model)(load_geometry(msh), dict(params), **kw,
                                       u_s_z=None if u_s_z is None else np.asarray(u_s_z, dtype=float))
     return MechanicsComponent(load_geometry(msh, comm), dict(params), **kw)

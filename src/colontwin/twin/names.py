@@ -17,3 +17,5 @@ TWO_WAY_LINK = ("ColonLumen", "p_profile", "ColonMechanics", "p_lumen_profile")
 
 #: The EP mesh preset that selects the axial EP (:mod:`colontwin.twin.axial`).
 AXIAL = "axial"
+#: The EP mesh preset that selects the axial EP with a 3-D window EP around the patch (:mod:`colontwin.twin.ep_window`).
+WINDOW = "window"

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from colontwin.fmi.build import FmuSpec, ensure_fmu
-from colontwin.twin.names import AXIAL, LABELS, SLAVES, TWO_WAY_LINK
+from colontwin.twin.names import AXIAL, LABELS, SLAVES, TWO_WAY_LINK, WINDOW
 
 __all__ = ["LABELS", "SLAVES", "TWO_WAY_LINK", "colon_specs", "colon_ssp", "ensure_fmus", "field_links",
            "parameter_values", "run_geometry"]
@@ -53,6 +53,15 @@ def colon_specs(adapters: str | Path, plan, scene=None) -> list[FmuSpec]:
     own = {}  # ColonEP on its own preset ([ep] mesh_preset): that mesh too, exchanging at colon.msh's nodes
     if plan.ep_preset == AXIAL:  # the EP on the tube's axis (colontwin.twin.axial): no mesh, its cells baked in
         config.update(ep_axial_cells=plan.ep_axial_cells, u_s_axial=plan.u_s_axial)
+    elif plan.ep_preset == WINDOW:  # the window EP's mesh to both (u_s's second part is at its nodes)
+        from colontwin.twin.ep_window import ep_window_bounds, ep_window_geometry
+
+        g = ep_window_geometry(scene, geometry.length, geometry.inner_radius, geometry.wall_thickness)
+        files = {"ep_window.msh": Path(g.msh_path), "ep_window.json": Path(g.msh_path).with_suffix(".json")}
+        baked = {"ep_axial_cells": plan.ep_axial_cells, "ep_window": "ep_window.msh",
+                 "ep_window_z": list(ep_window_bounds(scene, geometry.length)),
+                 "ep_window_nodes": int(g.mesh.topology.index_map(0).size_local)}
+        own["ColonEP"] = own["ColonMechanics"] = (files, baked)
     elif plan.ep_preset is not None:
         ep_geo = build_preset(plan.ep_preset, patch=patch)
         own["ColonEP"] = ({"ep_colon.msh": Path(ep_geo.msh_path),

@@ -80,7 +80,7 @@ def ep_component(plan, scene, geometry, **kw) -> BlockComponent:
     (patch_enabled, warmup, sensor_z)."""
     from colontwin.geometry import build_preset
     from colontwin.twin.components import EPComponent
-    from colontwin.twin.names import AXIAL
+    from colontwin.twin.names import AXIAL, WINDOW
 
     name = plan.ep_preset
     if name == AXIAL:  # the EP on the tube's axis: colontwin.twin.axial
@@ -91,6 +91,14 @@ def ep_component(plan, scene, geometry, **kw) -> BlockComponent:
         exchange = stations if stations is not None else node_coordinates(V, perm)[:, 2]
         return AxialEPComponent(geometry.length, scene.ep.as_dict(), cells=plan.ep_axial_cells,
                                 exchange_z=exchange, n_nodes=perm.size, warmup=kw["warmup"], sensor_z=kw["sensor_z"])
+    if name == WINDOW:  # the axial EP and the window EP around the patch: colontwin.twin.ep_window
+        from colontwin.twin.ep_window import WindowEPComponent, ep_window_bounds, ep_window_geometry
+
+        g = ep_window_geometry(scene, geometry.length, geometry.inner_radius, geometry.wall_thickness)
+        V, perm = p1_nodes(geometry)
+        return WindowEPComponent(g, scene.ep.as_dict(), window=ep_window_bounds(scene, geometry.length),
+                                 length=geometry.length, cells=plan.ep_axial_cells, n_nodes=perm.size,
+                                 warmup=kw["warmup"], sensor_z=kw["sensor_z"], patch_enabled=kw["patch_enabled"])
     if name is None:
         return EPComponent(geometry, scene.ep.as_dict(), **kw)
     return TransferredEP(build_preset(name, patch=scene.patch_spec()), geometry, scene.ep.as_dict(), **kw)

@@ -29,32 +29,22 @@ from colontwin.parameters import WINDOW_KEYS
 from colontwin.twin.components import MechanicsDelegate, mechanics_interface
 
 
-def window_bounds(patch, margin: float, length: float) -> tuple[float, float]:
-    """[z_a, z_b] (cm) of the window around ``patch`` (a :class:`colontwin.geometry.PatchSpec`): its axial extent
-    center_z +- r_max plus ``margin`` on each side; ValueError when that leaves the tube (0, ``length``)."""
-    z_a = float(patch.center_z) - float(patch.r_max) - float(margin)
-    z_b = float(patch.center_z) + float(patch.r_max) + float(margin)
-    if not 0.0 < z_a < z_b < float(length):
-        raise ValueError(f"the window around the patch (z = {patch.center_z:g} +- {patch.r_max:g} cm, margin "
-                         f"{margin:g} cm) is [{z_a:g}, {z_b:g}] cm, outside the tube (0, {length:g}): reduce "
-                         "mechanics.window_margin or move the patch")
-    return z_a, z_b
-
-
 class WindowMechanicsComponent(MechanicsDelegate, BlockComponent):
     """The mechanics block component of the 3-D window on ``geometry``'s tube around its patch; arguments as
     :class:`colontwin.twin.section.AxisymmetricMechanicsComponent` (``params``: mechanics and patch groups merged,
     with :data:`WINDOW_KEYS` and ``section_cells``; ``u_s_z`` (cm): the axial stations of the ``u_s`` input, default
-    the 3-D mesh's nodes). ``solver_kw``: further keywords of both solvers (e.g. ``petsc_options``)."""
+    the 3-D mesh's nodes). ``u_s_window``: (the window EP's mesh, its z_a in cm) when ``u_s`` is the window EP's
+    exchange (:mod:`colontwin.twin.ep_window`: the axial EP's nodes ``u_s_z``, then the window EP's nodes; the
+    window reads the second part). ``solver_kw``: further keywords of both solvers (e.g. ``petsc_options``)."""
 
     def __init__(self, geometry, params: Mapping[str, Any], *, sensor_z: np.ndarray,
                  z_profile: np.ndarray | None = None, lumen_load: bool = False, u_s_z: np.ndarray | None = None,
-                 buffers: Mapping[str, np.ndarray] | None = None, **solver_kw):
+                 u_s_window=None, buffers: Mapping[str, np.ndarray] | None = None, **solver_kw):
         import dolfinx_solver  # noqa: F401
 
         from dolfinx import fem
 
-        from colontwin.mechanics.window import SectionWindow, WindowSensors
+        from colontwin.mechanics.window import SectionWindow, WindowSensors, window_bounds
         from colontwin.parameters import resolve
         from colontwin.sampling import sampler_for
         from colontwin.transfer import PointInput, SectionInput, SectionRevolve, node_permutation
@@ -78,9 +68,17 @@ class WindowMechanicsComponent(MechanicsDelegate, BlockComponent):
             n = V3.dofmap.index_map.size_local
             self.z_profile, self.lumen_load = z_profile, bool(lumen_load)
             u_s_z = None if u_s_z is None else np.asarray(u_s_z, dtype=float)
+            self._ep_window = None
+            n_u_s = None if u_s_z is None else u_s_z.size
+            if u_s_window is not None:
+                from colontwin.twin.ep_window import WindowInput
+
+                if u_s_z is None:
+                    raise ValueError("u_s_window needs the axial EP's nodes u_s_z")
+                self._ep_window = WindowInput(u_s_window[0], float(u_s_window[1]), u_s_z.size - 1, self.mech.x_window)
+                n_u_s = self._ep_window.size
             super().__init__(mechanics_interface(n, z_profile.size, self.lumen_load,
-                                                 (geometry.inner_radius, geometry.outer_radius),
-                                                 None if u_s_z is None else u_s_z.size), buffers)
+                                                 (geometry.inner_radius, geometry.outer_radius), n_u_s), buffers)
             self.perm = node_permutation(V3, n)
             sec = self.mech.section
             self._u_s_section = SectionInput(V3, self.perm, sec.nodes(), u_s_z)
@@ -103,7 +101,11 @@ class WindowMechanicsComponent(MechanicsDelegate, BlockComponent):
         if self.lumen_load:
             self.mech.set_lumen_pressure(self.z_profile, self.blocks["p_lumen_profile"])
         u_s = self.blocks["u_s"]
-        first, second = self.mech.solve_values(self._u_s_section(u_s), self._u_s_window(u_s))
+        if self._ep_window is not None:  # the window EP's exchange: the section reads the axial part
+            first, second = self.mech.solve_values(self._u_s_section(self._ep_window.axial(u_s)),
+                                                   self._ep_window.window(u_s))
+        else:
+            first, second = self.mech.solve_values(self._u_s_section(u_s), self._u_s_window(u_s))
         self.scalars["newton_iterations"] = int(first.iterations) + int(second.iterations)
         self.scalars["skipped"] = bool(first.skipped and second.skipped)
         self._publish()

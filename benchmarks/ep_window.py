@@ -1,0 +1,170 @@
+"""The EP around a non-cellularized patch on the 3-D window EP (colontwin.ep.window.WindowEP; issue 20): its mesh
+convergence, the window's margin, and what the patch does to the slow wave.
+
+    python benchmarks/ep_window.py                 # run every level (its own process each), report
+    python benchmarks/ep_window.py --only report   # the doc part from the stored outputs
+
+The scene: `non_cellularized` (D^p = 0.01 D, reaction x 1e-3 in the patch, r_max 3, r_min 2, 0.3 cm of the 0.5 cm
+wall), its EP time step (dt = 0.1 s), on the half window of the patch's mirror plane. Each level: both EPs from rest
+for the paper's 550 s warm-up (the window with the axial state in its end zones), then T_RECORD s recorded every
+0.1 s at fixed probes: rings of angles 0 .. 180 degrees (0: through the patch centre) at the z of 37 stations over
+the patch and its margin, at mid-patch depth (r_i + 0.15 cm) and mid-rim (r_i + 0.4 cm, the host tissue outside
+the patch's 0.3 cm). Readings:
+
+* each level's rel L2 difference of u_s at the probes from the finest level (the window mesh's error);
+* the margin: the same mesh with the window 2.5 cm longer at each end (the error of cutting the patch's effect off
+  at the window's ends);
+* the patch's effect on the wave: u_s inside the patch (its peak), and the delay of the wave's arrival (upward
+  crossing of u_s = 0.5) at mid-rim over the patch centre against the axial EP at the same z.
+
+Outputs: benchmarks/ep_window_outputs/<level>.npz, the doc part docs/benchmarks/ep_window.md (with the section
+of benchmarks/non_cellularized_window.py when its output exists).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+OUT = HERE / "ep_window_outputs"
+SCENE = "non_cellularized"
+#: level -> (mesh_size cm, n_r, margin cm past the patch's axial edge)
+LEVELS = {"h0.25": (0.25, 4, 2.5), "h0.125": (0.125, 4, 2.5), "h0.125-nr6": (0.125, 6, 2.5),
+          "h0.0625": (0.0625, 4, 2.5), "h0.125-m5": (0.125, 4, 5.0)}
+REFERENCE = "h0.0625"
+#: each level's comparisons: (other level, what the difference measures)
+COMPARE = {"h0.25": [("h0.0625", "mesh")], "h0.125": [("h0.0625", "mesh"), ("h0.125-nr6", "layers"),
+                                                      ("h0.125-m5", "margin")]}
+WARMUP, T_RECORD, EVERY = 550.0, 20.0, 1  # s; record every EVERY EP steps (dt = 0.1 s)
+ANGLES = np.radians(np.arange(0.0, 181.0, 15.0))
+DEPTHS = {"patch": 0.15, "rim": 0.4}  # cm from r_i
+
+
+def probes(patch, r_i: float) -> tuple[np.ndarray, np.ndarray]:
+    """(z stations (cm), points (depth, z, angle, 3)) of the probe rings."""
+    z = patch.center_z + np.linspace(-(patch.r_max + 1.5), patch.r_max + 1.5, 37)
+    phi = np.radians(patch.center_angle) + ANGLES
+    pts = np.array([[[(r_i + d) * np.cos(phi), (r_i + d) * np.sin(phi), np.full_like(phi, zz)] for zz in z]
+                    for d in DEPTHS.values()])  # (depth, z, 3, angle)
+    return z, np.moveaxis(pts, 2, -1)
+
+
+def run(level: str) -> None:
+    import dolfinx_solver  # noqa: F401
+
+    from colontwin import scenes
+    from colontwin.ep.window import WindowEP
+
+    h, n_r, margin = LEVELS[level]
+    sc = scenes.load(SCENE)
+    patch = sc.patch_spec()
+    window = (patch.center_z - patch.r_max - margin, patch.center_z + patch.r_max + margin)
+    t0 = time.perf_counter()
+    ep = WindowEP(dict(sc.ep.values), patch, window=window, mesh_size=h, n_r=n_r, mirror=True, warmup=WARMUP)
+    build = time.perf_counter() - t0
+    z, pts = probes(patch, 2.5)
+    sampler = ep.sampler(pts.reshape(-1, 3))
+    rows, axial, times = [], [], []
+    steps = int(round(T_RECORD / ep.dt))
+    t0 = time.perf_counter()
+    for k in range(steps + 1):
+        if k:
+            ep.step()
+        if k % EVERY == 0:
+            times.append(ep.t)
+            rows.append(sampler(ep.window.u_s).reshape(pts.shape[:-1]))
+            axial.append(ep.u_s_axial(z))
+    step_s = (time.perf_counter() - t0) / steps
+    OUT.mkdir(exist_ok=True)
+    np.savez(OUT / f"{level}.npz", u_s=np.array(rows), axial=np.array(axial), t=np.array(times), z=z,
+             angles=ANGLES, depths=list(DEPTHS), nodes=ep.window.n_nodes, build_s=build, step_s=step_s,
+             rss_gb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6)
+    ep.close()
+
+
+def _rel(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
+
+
+def _arrival(t: np.ndarray, u: np.ndarray, level: float = 0.5) -> np.ndarray:
+    """The times (s) of the upward crossings of ``level`` of the series u(t), linear in between."""
+    up = np.flatnonzero((u[:-1] < level) & (u[1:] >= level))
+    return t[up] + (level - u[up]) / (u[up + 1] - u[up]) * (t[up + 1] - t[up])
+
+
+def _delay(d) -> str:
+    """The wave's delay at mid-rim over the patch centre (angle 0, the z station at the centre) against the axial."""
+    t, k = d["t"], len(d["z"]) // 2
+    tw, ta = _arrival(t, d["u_s"][:, 1, k, 0]), _arrival(t, d["axial"][:, k])
+    if not tw.size or not ta.size:
+        return "no crossing"
+    return f"{tw[0] - ta[np.argmin(abs(ta - tw[0]))]:+.3f}"
+
+
+def report() -> None:
+    from report import machine, write_part
+
+    data = {k: dict(np.load(OUT / f"{k}.npz")) for k in LEVELS if (OUT / f"{k}.npz").exists()}
+    rows = ["| level | mesh size (cm) | layers | margin (cm) | window nodes | s per EP step | differs from | by (rel L2 "
+            "of u_s at the probes) | what it measures | u_s peak in the patch (mid-patch, centre) | delay at mid-rim "
+            "over the centre (s) |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for level, d in data.items():
+        h, n_r, margin = LEVELS[level]
+        k = len(d["z"]) // 2
+        peak = float(np.abs(d["u_s"][:, 0, k, 0]).max())
+        cmp = [(o, what) for o, what in COMPARE.get(level, []) if o in data] or [(None, "")]
+        for o, what in cmp:
+            diff = f"{_rel(d['u_s'][:, :, :, :], data[o]['u_s']):.2%}" if o else "-"
+            rows.append(f"| {level} | {h:g} | {n_r} | {margin:g} | {int(d['nodes'])} | {float(d['step_s']):.3f} | "
+                        f"{o or '-'} | {diff} | {what or '-'} | {peak:.3f} | {_delay(d)} |")
+    ref = data.get(REFERENCE)
+    effect = ""
+    if ref is not None:
+        u, a = ref["u_s"], ref["axial"]
+        k = len(ref["z"]) // 2
+        effect = (f"On {REFERENCE}, u_s in the patch (mid-patch depth, its centre) peaks at "
+                  f"{np.abs(u[:, 0, k, 0]).max():.3f} against the axial wave's {np.abs(a[:, k]).max():.3f}; "
+                  f"at mid-rim over the centre it peaks at {np.abs(u[:, 1, k, 0]).max():.3f}, and at the far side "
+                  f"(180 degrees) the wave differs from the axial one by {_rel(u[:, 1, :, -1], a):.2%} (rel L2 over "
+                  "the stations).")
+    text = f"""# The EP around a non-cellularized patch: the window EP
+
+Generated by `benchmarks/ep_window.py` ({machine()}). {__doc__.split(chr(10) + chr(10), 1)[1].split(chr(10) + chr(10) + 'Outputs')[0]}
+
+{chr(10).join(rows)}
+
+{effect}
+"""
+    if (OUT / "mechanics.npz").exists():  # benchmarks/non_cellularized_window.py: the mechanics it drives
+        from non_cellularized_window import report as mechanics_report
+
+        text += "\n" + mechanics_report()
+    write_part("ep_window", text)
+    (OUT / "summary.json").write_text(json.dumps({k: {"nodes": int(d["nodes"]), "step_s": float(d["step_s"])}
+                                                  for k, d in data.items()}, indent=1))
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", choices=["run", "report", *LEVELS])
+    a = ap.parse_args(argv)
+    if a.only in LEVELS:
+        return run(a.only)
+    if a.only in (None, "run"):
+        for level in LEVELS:
+            if not (OUT / f"{level}.npz").exists():
+                subprocess.run([sys.executable, __file__, "--only", level], check=True)
+    if a.only in (None, "report"):
+        report()
+
+
+if __name__ == "__main__":
+    main()

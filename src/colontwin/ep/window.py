@@ -1,0 +1,220 @@
+"""The EP in 3-D around a patch that changes it: the axial EP of the whole tube and a 3-D window EP (issue 20).
+
+A patch whose diffusivity or reaction differs from the host's (``D_patch_factor``, ``reaction_patch_factor``: the
+scenes ``non_cellularized``, ``conductivity``, ``combined`` ...) makes the slow wave depend on the angle and the
+radius near it, so the axial EP (:mod:`colontwin.twin.axial`) is no longer the solution there. Far from the patch it
+still is, as for the mechanics window (:mod:`colontwin.mechanics.window`). So the EP is solved twice a step:
+
+1. the whole tube on its axis (:class:`colontwin.ep.EPSolver` on ``axial_cells`` P1 cells of [0, L], no patch);
+2. the wall of the window z_a <= z <= z_b in 3-D (:func:`colontwin.geometry_layered.build_layered`: hexahedra
+   layered through the wall, the patch's deep face a layer interface, ``mesh_size`` along z and ``aspect`` x
+   ``mesh_size`` around), with the patch's factors in its cells, and eps_i(z) of the whole tube at the nodes'
+   tube coordinate z (``EPSolver``'s ``z_offset``).
+
+After every step the window's state (u_s, v_s, u_i, v_i) in the ``overlap`` at each end (nodes within ``overlap``
+cm of the window's end faces) is overwritten by the axial state at the nodes' z (the P1 interpolant): the axial
+wave enters the window at both ends, one-way (what the patch does to the wave outside the window is not fed back;
+:meth:`WindowEP` users measure that by growing the window). The window starts from the axial state at its nodes'
+z (the healthy solution) and the patch acts from then on, or, with ``warmup``, both run from rest for ``warmup`` s
+(the paper's entrainment run, Appendix A: inside a non-cellularized patch the reaction is 1e-3 times the host's,
+so its state relaxes over hundreds of seconds and the warm-up must include it), cached on disk. ``mirror``: the half tube on one side of the plane
+through the axis and the patch centre; the no-flux condition on its cut faces is the mirror-symmetric solution's.
+
+Serial (the transfers act on whole arrays). Units: cm, s; potentials dimensionless.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Mapping
+
+import dolfinx_solver  # noqa: F401  (must precede dolfinx / petsc4py)
+
+import numpy as np
+
+from colontwin.ep.solver import FIELDS, EPSolver
+from colontwin.transfer import axial_interpolation
+
+__all__ = ["WindowEP", "window_geometry"]
+
+
+def window_geometry(patch, window: tuple[float, float], *, inner_radius: float = 2.5, wall_thickness: float = 0.5,
+                    mesh_size: float = 0.0625, n_r: int = 4, aspect: float = 1.0, mirror: bool = False,
+                    cache_dir=None):
+    """The window EP's mesh (:func:`colontwin.geometry_layered.build_layered`, hexahedra, cached) of the window
+    [z_a, z_b] (cm) around ``patch`` (tube coordinates); the mesh is local (z - z_a)."""
+    from colontwin.geometry_layered import build_layered
+
+    z_a, z_b = (float(v) for v in window)
+    local = None if patch is None else replace(patch, center_z=patch.center_z - z_a)
+    return build_layered(length=z_b - z_a, inner_radius=float(inner_radius), wall_thickness=float(wall_thickness),
+                         mesh_size=float(mesh_size), patch=local, n_r=int(n_r), aspect=float(aspect),
+                         cell="hexahedron", mirror=bool(mirror), cache_dir=cache_dir)
+
+
+class WindowEP:
+    """The axial EP of a tube of ``length`` (cm) and the 3-D EP of its window [z_a, z_b] (cm) around ``patch``
+    (a :class:`colontwin.geometry.PatchSpec` in tube coordinates, inside the window), stepped together.
+
+    ``params``: EP parameters (the patch factors act in the window's patch cells only); ``axial_cells``: the axial
+    mesh; ``mesh_size``, ``n_r``, ``aspect``, ``mirror``: the window's layered hexahedral mesh
+    (``build_layered``); ``overlap`` (cm): the end zones the axial state is imposed in. ``warmup`` (s): the axial
+    EP's entrainment run from rest (cached, :meth:`colontwin.ep.EPSolver.warm_up`), after which the window starts
+    from the axial state. Raises ValueError on a window outside the tube, a patch outside the window or an overlap
+    that leaves no interior.
+
+    ``warmup`` (s): both EPs run from rest for this long (the window with its ends imposed), the state cached in
+    ``cache_dir`` (default :func:`colontwin.ep.warmup.default_cache_dir`) under a key of both meshes, the EP
+    parameters, the window, the overlap and ``warmup``; 0: the window starts from the (un-warmed) axial state.
+    ``geometry``: the window's mesh when it is built already (:func:`window_geometry`; the mesh keywords are then
+    not used). ``patch_enabled`` False: the patch's EP factors do not act (its cells are the host's).
+    """
+
+    def __init__(self, params: Mapping, patch, *, window: tuple[float, float], length: float = 50.0,
+                 inner_radius: float = 2.5, wall_thickness: float = 0.5, axial_cells: int = 1600,
+                 mesh_size: float = 0.0625, n_r: int = 4, aspect: float = 1.0, overlap: float = 0.5,
+                 mirror: bool = False, warmup: float = 0.0, cache_dir=None, mesh_cache_dir=None, geometry=None,
+                 patch_enabled: bool = True):
+        import dolfinx
+        from mpi4py import MPI
+
+        from colontwin.geometry import patch_cells
+
+        if MPI.COMM_WORLD.size > 1:
+            raise ValueError("WindowEP is serial: run it on one rank")
+        z_a, z_b = (float(v) for v in window)
+        if not 0.0 <= z_a < z_b <= float(length):
+            raise ValueError(f"the EP window must lie inside the tube, 0 <= z_a < z_b <= {length}, got {window}")
+        if patch is not None and not z_a + patch.r_max < patch.center_z < z_b - patch.r_max:
+            raise ValueError(f"the patch (z = {patch.center_z} +- {patch.r_max} cm) must lie inside the EP window "
+                             f"{window}")
+        if not (0.0 < float(overlap) and 2.0 * float(overlap) < z_b - z_a):
+            raise ValueError(f"parameter 'overlap' must be positive and leave an interior in the window of "
+                             f"{z_b - z_a:g} cm, got {overlap}")
+        if patch is not None and not (z_a + overlap < patch.center_z - patch.r_max
+                                      and patch.center_z + patch.r_max < z_b - overlap):
+            raise ValueError(f"the overlap ({overlap:g} cm at each end) must not reach the patch")
+        self.z_a, self.z_b, self.length, self.overlap = z_a, z_b, float(length), float(overlap)
+        params = dict(params)
+        axial_mesh = dolfinx.mesh.create_interval(MPI.COMM_SELF, int(axial_cells), [0.0, self.length])
+        self.axial = EPSolver(axial_mesh, params, length=self.length, axis=0, cache_dir=cache_dir)
+        self.geometry = geometry if geometry is not None else window_geometry(
+            patch, window, inner_radius=inner_radius, wall_thickness=wall_thickness, mesh_size=mesh_size, n_r=n_r,
+            aspect=aspect, mirror=mirror, cache_dir=mesh_cache_dir)
+        self.window = EPSolver(self.geometry.mesh, params, length=self.length, z_offset=z_a,
+                               patch_cells=patch_cells(self.geometry) if patch is not None and patch_enabled else None,
+                               cache_dir=cache_dir)
+        z_ax = self.axial.V.tabulate_dof_coordinates()[:, 0]
+        order = np.argsort(z_ax)
+        self.z_axial = z_ax[order]
+        #: the window's nodes' tube coordinates (cm) and the end zones' nodes
+        self.x = self.window.V.tabulate_dof_coordinates() + np.array([0.0, 0.0, z_a])
+        z = self.x[:, 2]
+        self.ends = np.flatnonzero((z <= z_a + self.overlap + 1e-12) | (z >= z_b - self.overlap - 1e-12))
+        self._to_ends = axial_interpolation(self.z_axial, z[self.ends])[:, np.argsort(order)]
+        self._to_all = axial_interpolation(self.z_axial, z)[:, np.argsort(order)]
+        self._sort = order
+        self.cache_dir = cache_dir
+        if warmup > 0:
+            self.warm_up(float(warmup))
+        else:
+            self.start()
+
+    # --- stepping ---------------------------------------------------------------------------------------------------
+    def start(self) -> None:
+        """The window's state := the axial state at its nodes' z, its clock the axial's."""
+        for name in FIELDS:
+            getattr(self.window, name).x.array[:] = self._to_all @ getattr(self.axial, name).x.array
+        state = self.window.get_state()
+        state.update(t=self.axial.t, n_steps=0, t0=self.axial.t)
+        self.window.set_state(state)
+
+    def _key(self, duration: float) -> str:
+        import hashlib
+        import json
+
+        from colontwin.ep.warmup import state_key
+
+        blob = json.dumps({"axial": state_key(self.axial, duration), "window": state_key(self.window, duration),
+                           "bounds": [self.z_a, self.z_b], "overlap": self.overlap}, sort_keys=True)
+        return hashlib.sha256(blob.encode()).hexdigest()[:20]
+
+    def warm_up(self, duration: float, use_cache: bool = True) -> None:
+        """Both EPs from rest for ``duration`` s (the window with the axial state in its end zones), or the cached
+        result; afterwards t = ``duration``."""
+        import logging
+        import os
+        from pathlib import Path
+
+        from colontwin.ep.warmup import default_cache_dir
+
+        log = logging.getLogger(__name__)
+        cache = Path(self.cache_dir) if self.cache_dir is not None else default_cache_dir()
+        path = cache / f"ep_window_{self._key(duration)}.npz"
+        if use_cache and path.exists():
+            with np.load(path) as f:
+                self.set_state({k: {name: f[f"{k}_{name}"] for name in (*FIELDS, "t", "n_steps", "t0")}
+                                for k in ("axial", "window")})
+            log.info("window EP warm-up of %g s: cached state %s", duration, path.name)
+            return
+        log.info("window EP warm-up: %g s of the axial and the window EP from rest (%d window nodes; cached "
+                 "afterwards in %s)", duration, self.window.n_nodes, cache)
+        for s in (self.axial, self.window):
+            s.reset()
+        self.advance(duration)
+        if use_cache:
+            cache.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_name(f"{path.stem}.tmp{os.getpid()}.npz")
+            np.savez(tmp, **{f"{k}_{name}": v for k, st in self.get_state().items() for name, v in st.items()})
+            os.replace(tmp, path)
+
+    def _impose(self) -> None:
+        for name in FIELDS:
+            getattr(self.window, name).x.array[self.ends] = self._to_ends @ getattr(self.axial, name).x.array
+
+    def step(self) -> None:
+        """One EP step of both, then the axial state in the window's end zones."""
+        self.axial.step()
+        self.window.step()
+        self._impose()
+
+    def advance(self, t_end: float) -> int:
+        """Step until t >= ``t_end`` - dt/2 (s); returns the number of steps."""
+        n = 0
+        while self.t < float(t_end) - 0.5 * self.dt:
+            self.step()
+            n += 1
+        return n
+
+    dt = property(lambda self: self.axial.dt, doc="the EP time step (s)")
+    t = property(lambda self: self.axial.t, doc="the EP clock (s)")
+
+    # --- readings ---------------------------------------------------------------------------------------------------
+    def u_s_axial(self, z: np.ndarray) -> np.ndarray:
+        """The axial EP's u_s at the tube coordinates ``z`` (cm): the section's input."""
+        return axial_interpolation(self.z_axial, np.asarray(z, dtype=float)) @ self.axial.u_s.x.array[self._sort]
+
+    def sampler(self, points: np.ndarray):
+        """A :class:`colontwin.sampling.PointSampler` of the window's P1 fields at ``points`` (n, 3; tube
+        coordinates, cm; inside the window): ``sampler(ep.window.u_s)``."""
+        from colontwin.sampling import PointSampler
+
+        return PointSampler(self.window.V, np.asarray(points, dtype=float) - np.array([0.0, 0.0, self.z_a]))
+
+    def get_state(self) -> dict:
+        """Both solvers' states (restart)."""
+        return {"axial": self.axial.get_state(), "window": self.window.get_state()}
+
+    def set_state(self, state: Mapping) -> None:
+        self.axial.set_state(state["axial"])
+        self.window.set_state(state["window"])
+
+    def close(self) -> None:
+        for s in (self.axial, self.window):
+            s.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

@@ -1,0 +1,129 @@
+"""The window EP (colontwin.ep.window.WindowEP): the axial EP of the whole tube and a 3-D EP around a patch that
+changes the EP, the axial state imposed in the window's end zones.
+
+A 10 cm tube with a 1 x 1 cm patch (0.3 cm of the 0.5 cm wall) at z = 5, the half window [2.5, 7.5] cm, dt = 0.1 s.
+"""
+
+import dolfinx_solver  # noqa: F401
+
+import numpy as np
+import pytest
+
+from colontwin.ep.window import WindowEP
+from colontwin.geometry import PatchSpec
+
+PATCH = PatchSpec(r_min=1.0, r_max=1.0, thickness=0.3, center_z=5.0)
+KW = dict(window=(2.5, 7.5), length=10.0, axial_cells=400, n_r=2, mirror=True, overlap=0.5)
+HOST = {"dt": 0.1, "D_patch_factor": 1.0, "reaction_patch_factor": 1.0}
+NON_CELLULARIZED = {"dt": 0.1, "D_patch_factor": 0.01, "reaction_patch_factor": 1e-3}
+
+
+def _healthy_error(h: float, mesh_dir) -> float:
+    """rel L2 (over the window's nodes and 10 s) of the window's u_s from the axial EP's at the nodes' z, the patch
+    carrying the host's factors (then the exact solution is the axial one)."""
+    with WindowEP(HOST, PATCH, mesh_size=h, mesh_cache_dir=mesh_dir, **KW) as ep:
+        ep.axial.warm_up(100.0, use_cache=False)
+        ep.start()
+        num = den = 0.0
+        for _ in range(100):
+            ep.step()
+            ua = ep._to_all @ ep.axial.u_s.x.array
+            num += np.sum((ep.window.u_s.x.array - ua) ** 2)
+            den += np.sum(ua**2)
+            # the end zones carry the axial state exactly
+            assert np.array_equal(ep.window.u_s.x.array[ep.ends], ua[ep.ends])
+        return float(np.sqrt(num / den))
+
+
+def test_healthy_window_converges_to_the_axial_ep(tmp_path):
+    """With the host's factors in the patch the 3-D solution is the axial one: the window's difference from it
+    falls at order ~2 in the mesh size (measured 0.57 % -> 0.13 %: 4.3x per halving)."""
+    coarse, fine = (_healthy_error(h, tmp_path) for h in (0.5, 0.25))
+    assert fine < 0.01 and coarse / fine > 3.0
+
+
+@pytest.fixture(scope="module")
+def non_cellularized(tmp_path_factory):
+    root = tmp_path_factory.mktemp("ep_window")
+    ep = WindowEP(NON_CELLULARIZED, PATCH, mesh_size=0.25, mesh_cache_dir=root, cache_dir=root, warmup=60.0, **KW)
+    yield ep, root
+    ep.close()
+
+
+def test_non_cellularized_patch_is_passive_and_local(non_cellularized):
+    """Inside the patch (reaction x 1e-3, D x 0.01) the SMC potential only follows its neighbours electrotonically,
+    well below the host's upstroke, while the host tissue outside the patch's depth (the rim) and the tube's far
+    side carry the wave: the far side is the axial wave (the patch's effect is local)."""
+    ep, _ = non_cellularized
+    pts = np.array([[2.65, 0.0, 5.0], [2.9, 0.0, 5.0], [-2.9, 0.0, 5.0]])  # mid-patch, mid-rim, far side (cm)
+    smp = ep.sampler(pts)
+    rows, axial = [], []
+    for _ in range(150):  # 15 s: more than a period
+        ep.step()
+        rows.append(smp(ep.window.u_s))
+        axial.append(ep.u_s_axial(np.array([5.0]))[0])
+    rows, axial = np.array(rows), np.array(axial)
+    peak = axial.max()
+    assert peak > 0.8  # the slow wave passed
+    assert np.abs(rows[:, 0]).max() < 0.5 * peak
+    assert rows[:, 1].max() > 0.8 * peak
+    assert np.linalg.norm(rows[:, 2] - axial) / np.linalg.norm(axial) < 0.01
+
+
+def test_warm_up_cache_and_restart(non_cellularized):
+    """A second window EP with the same inputs reads the cached warm-up; a restored state continues identically."""
+    ep, root = non_cellularized
+    assert len(list(root.glob("ep_window_*.npz"))) == 1
+    with WindowEP(NON_CELLULARIZED, PATCH, mesh_size=0.25, mesh_cache_dir=root, cache_dir=root, warmup=60.0,
+                  **KW) as again:
+        assert again.t == pytest.approx(60.0)
+        state = again.get_state()
+        again.advance(again.t + 1.0)
+        after = again.window.u_s.x.array.copy()
+        again.set_state(state)
+        assert again.t == pytest.approx(60.0)
+        again.advance(again.t + 1.0)
+        assert np.array_equal(again.window.u_s.x.array, after)
+
+
+@pytest.mark.parametrize("kw, match", [({"window": (-1.0, 7.5)}, "inside the tube"),
+                                       ({"window": (4.5, 7.5)}, "inside the EP window"),
+                                       ({"overlap": 1.6}, "must not reach the patch"),
+                                       ({"overlap": 0.0}, "overlap")])
+def test_bad_input(kw, match, tmp_path):
+    with pytest.raises(ValueError, match=match):
+        WindowEP(HOST, PATCH, mesh_size=0.5, mesh_cache_dir=tmp_path, **{**KW, **kw})
+
+
+def test_the_twin_exchange_carries_the_window_ep_to_the_mechanics(tmp_path):
+    """ColonEP's u_s (the axial nodes, then the window EP's nodes in the mesh's input order) read back by the
+    mechanics' WindowInput from a second load of the same mesh file is the window EP's P1 field at the points, and
+    the axial part is the axial EP at its nodes."""
+    from colontwin.ep.window import window_geometry
+    from colontwin.geometry import load_colon
+    from colontwin.sampling import PointSampler
+    from colontwin.twin.ep_window import WindowEPComponent, WindowInput
+
+    g = window_geometry(PATCH, KW["window"], mesh_size=0.5, n_r=2, mirror=True, cache_dir=tmp_path)
+    params = {**NON_CELLULARIZED, "window_overlap": KW["overlap"]}
+    comp = WindowEPComponent(g, params, window=KW["window"], length=KW["length"], cells=KW["axial_cells"], n_nodes=1,
+                             warmup=0.0, sensor_z=np.linspace(1.0, 9.0, 36))
+    try:
+        comp.ep.axial.warm_up(100.0, use_cache=False)
+        comp.ep.start()
+        comp.step(comp.ep.t, 2.0)
+        u_s = comp.blocks["u_s"].copy()
+        assert u_s.size == KW["axial_cells"] + 1 + comp.ep.window.n_nodes
+        rng = np.random.default_rng(1)
+        phi, z = rng.uniform(0.1, 3.0, 50), rng.uniform(2.6, 7.4, 50)
+        r = 2.5 + rng.uniform(0.05, 0.45, 50)
+        pts = np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+        read = WindowInput(load_colon(g.msh_path), KW["window"][0], KW["axial_cells"], pts)
+        direct = PointSampler(comp.ep.window.V, pts - np.array([0.0, 0.0, KW["window"][0]]))(comp.ep.window.u_s)
+        assert np.abs(direct).max() > 0.1  # a field that is not zero
+        np.testing.assert_allclose(read.window(u_s), np.ravel(direct), atol=1e-12)
+        np.testing.assert_allclose(read.axial(u_s), comp.ep.u_s_axial(np.linspace(0.0, 10.0, 401)), atol=1e-12)
+        with pytest.raises(ValueError, match="window exchange"):
+            read.window(u_s[:-1])
+    finally:
+        comp.close()
