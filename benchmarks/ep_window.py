@@ -6,16 +6,17 @@ convergence, the window's margin, and what the patch does to the slow wave.
 
 The scene: `non_cellularized` (D^p = 0.01 D, reaction x 1e-3 in the patch, r_max 3, r_min 2, 0.3 cm of the 0.5 cm
 wall), its EP time step (dt = 0.1 s), on the half window of the patch's mirror plane. Each level: both EPs from rest
-for the paper's 550 s warm-up (the window with the axial state in its end zones), then T_RECORD s recorded every
+for the paper's 550 s warm-up (the window with the axial state in its end zones), then 20 s recorded every
 0.1 s at fixed probes: rings of angles 0 .. 180 degrees (0: through the patch centre) at the z of 37 stations over
 the patch and its margin, at mid-patch depth (r_i + 0.15 cm) and mid-rim (r_i + 0.4 cm, the host tissue outside
 the patch's 0.3 cm). Readings:
 
 * each level's rel L2 difference of u_s at the probes from the finest level (the window mesh's error);
 * the margin: the same mesh with the window 2.5 cm longer at each end (the error of cutting the patch's effect off
-  at the window's ends);
-* the patch's effect on the wave: u_s inside the patch (its peak), and the delay of the wave's arrival (upward
-  crossing of u_s = 0.5) at mid-rim over the patch centre against the axial EP at the same z.
+  at the window's ends), and 7.5 cm longer at its distal end only, with mid-rim stations in the patch's wake;
+* the patch's effect on the wave: u_s inside the patch (its peak), the delay of the wave's arrival (upward
+  crossing of u_s = 0.5) at mid-rim over the patch centre against the axial EP at the same z, and the wave's
+  velocity along the patch's centre line at mid-rim over its proximal half.
 
 Outputs: benchmarks/ep_window_outputs/<level>.npz, the doc part docs/benchmarks/ep_window.md (with the section
 of benchmarks/non_cellularized_window.py when its output exists).
@@ -36,13 +37,21 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 OUT = HERE / "ep_window_outputs"
 SCENE = "non_cellularized"
-#: level -> (mesh_size cm, n_r, margin cm past the patch's axial edge)
+#: level -> (mesh_size cm, n_r, margin cm past the patch's axial edges: one value or (proximal, distal))
 LEVELS = {"h0.25": (0.25, 4, 2.5), "h0.125": (0.125, 4, 2.5), "h0.125-nr6": (0.125, 6, 2.5),
-          "h0.0625": (0.0625, 4, 2.5), "h0.125-m5": (0.125, 4, 5.0)}
+          "h0.0625": (0.0625, 4, 2.5), "h0.125-m5": (0.125, 4, 5.0), "h0.125-d10": (0.125, 4, (2.5, 10.0))}
+#: the wake: mid-rim stations on the patch's centre line and the far side (180 degrees) past its distal edge (cm)
+WAKE = np.arange(0.0, 9.01, 1.0)
 REFERENCE = "h0.0625"
 #: each level's comparisons: (other level, what the difference measures)
 COMPARE = {"h0.25": [("h0.0625", "mesh")], "h0.125": [("h0.0625", "mesh"), ("h0.125-nr6", "layers"),
-                                                      ("h0.125-m5", "margin")]}
+                                                      ("h0.125-m5", "margin"), ("h0.125-d10", "distal margin")]}
+#: the window EP's front a run states (colontwin.coupling.expected.ep_window_expected_error)
+FRONT = HERE.parent / "src" / "colontwin" / "coupling" / "ep_window_front.json"
+COVERS = ("u_s (rel L2) at the probes: mid-patch and mid-rim rings of 13 angles at 37 stations over the patch and 1.5 "
+          "cm past it, 20 s every 0.1 s after the 550 s warm-up, dt = 0.1 s; 'mesh' against the finest level (0.0625 "
+          "cm, 4 layers), 'layers' against 6, 'margin' and 'distal_margin' against windows longer by 2.5 cm at both "
+          "ends and by 7.5 cm at the distal end; not the EP's dt, the axial EP's cells, nor the wake past the window")
 WARMUP, T_RECORD, EVERY = 550.0, 20.0, 1  # s; record every EVERY EP steps (dt = 0.1 s)
 ANGLES = np.radians(np.arange(0.0, 181.0, 15.0))
 DEPTHS = {"patch": 0.15, "rim": 0.4}  # cm from r_i
@@ -64,15 +73,20 @@ def run(level: str) -> None:
     from colontwin.ep.window import WindowEP
 
     h, n_r, margin = LEVELS[level]
+    m_p, m_d = (margin, margin) if np.isscalar(margin) else margin
     sc = scenes.load(SCENE)
     patch = sc.patch_spec()
-    window = (patch.center_z - patch.r_max - margin, patch.center_z + patch.r_max + margin)
+    window = (patch.center_z - patch.r_max - m_p, patch.center_z + patch.r_max + m_d)
     t0 = time.perf_counter()
     ep = WindowEP(dict(sc.ep.values), patch, window=window, mesh_size=h, n_r=n_r, mirror=True, warmup=WARMUP)
     build = time.perf_counter() - t0
     z, pts = probes(patch, 2.5)
     sampler = ep.sampler(pts.reshape(-1, 3))
-    rows, axial, times = [], [], []
+    z_wake = patch.center_z + patch.r_max + WAKE[WAKE < m_d - ep.overlap]
+    r = 2.5 + DEPTHS["rim"]
+    wake_pts = np.array([[s * r, 0.0, zz] for s in (1.0, -1.0) for zz in z_wake])  # angle 0, then 180 degrees
+    wake_at = ep.sampler(wake_pts)
+    rows, axial, times, wake, wake_axial = [], [], [], [], []
     steps = int(round(T_RECORD / ep.dt))
     t0 = time.perf_counter()
     for k in range(steps + 1):
@@ -82,9 +96,12 @@ def run(level: str) -> None:
             times.append(ep.t)
             rows.append(sampler(ep.window.u_s).reshape(pts.shape[:-1]))
             axial.append(ep.u_s_axial(z))
+            wake.append(wake_at(ep.window.u_s).reshape(2, -1))
+            wake_axial.append(ep.u_s_axial(z_wake))
     step_s = (time.perf_counter() - t0) / steps
     OUT.mkdir(exist_ok=True)
     np.savez(OUT / f"{level}.npz", u_s=np.array(rows), axial=np.array(axial), t=np.array(times), z=z,
+             wake=np.array(wake), wake_axial=np.array(wake_axial), z_wake=z_wake,
              angles=ANGLES, depths=list(DEPTHS), nodes=ep.window.n_nodes, build_s=build, step_s=step_s,
              rss_gb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6)
     ep.close()
@@ -109,22 +126,42 @@ def _delay(d) -> str:
     return f"{tw[0] - ta[np.argmin(abs(ta - tw[0]))]:+.3f}"
 
 
+def _cv(d) -> str:
+    """The wave's velocity (cm/s) along the patch's centre line at mid-rim over its proximal half (from its edge to
+    its centre: the least-squares slope of z against the first arrival at each station), against the axial wave's
+    at the same stations: 'axial -> window'."""
+    from colontwin import scenes
+
+    patch = scenes.load(SCENE).patch_spec()
+    t, z = d["t"], d["z"]
+    idx = np.flatnonzero((z >= patch.center_z - patch.r_max) & (z <= patch.center_z))
+    speeds = []
+    for series in (d["axial"][:, idx].T, d["u_s"][:, 1, idx, 0].T):
+        arrivals = [_arrival(t, u) for u in series]
+        if not all(a.size for a in arrivals):
+            return "no crossing"
+        speeds.append(np.polyfit([a[0] for a in arrivals], z[idx], 1)[0])
+    return f"{speeds[0]:.2f} -> {speeds[1]:.2f}"
+
+
 def report() -> None:
     from report import machine, write_part
 
     data = {k: dict(np.load(OUT / f"{k}.npz")) for k in LEVELS if (OUT / f"{k}.npz").exists()}
     rows = ["| level | mesh size (cm) | layers | margin (cm) | window nodes | s per EP step | differs from | by (rel L2 "
             "of u_s at the probes) | what it measures | u_s peak in the patch (mid-patch, centre) | delay at mid-rim "
-            "over the centre (s) |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+            "over the centre (s) | velocity over the patch's proximal half, mid-rim (cm/s): axial -> window |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for level, d in data.items():
         h, n_r, margin = LEVELS[level]
+        margin = "/".join(f"{m:g}" for m in np.atleast_1d(margin))
         k = len(d["z"]) // 2
         peak = float(np.abs(d["u_s"][:, 0, k, 0]).max())
         cmp = [(o, what) for o, what in COMPARE.get(level, []) if o in data] or [(None, "")]
         for o, what in cmp:
             diff = f"{_rel(d['u_s'][:, :, :, :], data[o]['u_s']):.2%}" if o else "-"
-            rows.append(f"| {level} | {h:g} | {n_r} | {margin:g} | {int(d['nodes'])} | {float(d['step_s']):.3f} | "
-                        f"{o or '-'} | {diff} | {what or '-'} | {peak:.3f} | {_delay(d)} |")
+            rows.append(f"| {level} | {h:g} | {n_r} | {margin} | {int(d['nodes'])} | {float(d['step_s']):.3f} | "
+                        f"{o or '-'} | {diff} | {what or '-'} | {peak:.3f} | {_delay(d)} | {_cv(d)} |")
     ref = data.get(REFERENCE)
     effect = ""
     if ref is not None:
@@ -135,21 +172,42 @@ def report() -> None:
                   f"at mid-rim over the centre it peaks at {np.abs(u[:, 1, k, 0]).max():.3f}, and at the far side "
                   f"(180 degrees) the wave differs from the axial one by {_rel(u[:, 1, :, -1], a):.2%} (rel L2 over "
                   "the stations).")
+    wake = ""
+    longest = max((d for d in data.values() if "z_wake" in d and d["z_wake"].size), key=lambda d: d["z_wake"].size,
+                  default=None)
+    if longest is not None:
+        c = longest["z_wake"][0]
+        cells = [f"{zz - c:g} cm: {_rel(longest['wake'][:, 0, j], longest['wake_axial'][:, j]):.1%} "
+                 f"({_rel(longest['wake'][:, 1, j], longest['wake_axial'][:, j]):.1%} on the far side)"
+                 for j, zz in enumerate(longest["z_wake"])]
+        wake = ("*The wake* (the longest distal margin): u_s at mid-rim on the patch's centre line past its distal edge "
+                "against the axial wave (rel L2 over the record), by the distance from the edge: " + "; ".join(cells) + ".")
     text = f"""# The EP around a non-cellularized patch: the window EP
 
-Generated by `benchmarks/ep_window.py` ({machine()}). {__doc__.split(chr(10) + chr(10), 1)[1].split(chr(10) + chr(10) + 'Outputs')[0]}
+Generated by `benchmarks/ep_window.py` ({machine()}). {(chr(10) * 2).join(__doc__.split(chr(10) + chr(10))[2:]).split('Outputs:')[0].strip()}
 
 {chr(10).join(rows)}
 
 {effect}
+
+{wake}
 """
     if (OUT / "mechanics.npz").exists():  # benchmarks/non_cellularized_window.py: the mechanics it drives
         from non_cellularized_window import report as mechanics_report
 
         text += "\n" + mechanics_report()
     write_part("ep_window", text)
-    (OUT / "summary.json").write_text(json.dumps({k: {"nodes": int(d["nodes"]), "step_s": float(d["step_s"])}
-                                                  for k, d in data.items()}, indent=1))
+    front = []  # what a run on the window EP states (colontwin.coupling.expected.ep_window_expected_error)
+    for level, d in data.items():
+        h, n_r, margin = LEVELS[level]
+        if not np.isscalar(margin) or margin != LEVELS["h0.125"][2]:
+            continue  # the default margin's rows: the longer ones are what they are compared with
+        errors = {f"{what.replace(' ', '_')}_rel_l2": _rel(d["u_s"], data[o]["u_s"])
+                  for o, what in COMPARE.get(level, []) if o in data}
+        front.append({"level": level, "mesh_size": h, "layers": n_r, "margin_cm": margin, "nodes": int(d["nodes"]),
+                      "step_s": float(d["step_s"]), **errors})
+    FRONT.write_text(json.dumps({"scene": SCENE, "reference": REFERENCE, "rows": front, "covers": COVERS}, indent=1)
+                     + "\n")
 
 
 def main(argv=None) -> None:

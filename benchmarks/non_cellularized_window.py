@@ -103,7 +103,7 @@ def report() -> str:
                     f"{np.median(d[f'{n}_times'][1:]):.1f} |")
     return f"""## `non_cellularized` on the window, quasi-static (`benchmarks/non_cellularized_window.py`)
 
-{__doc__.split(chr(10) + chr(10), 1)[1].split(chr(10) + chr(10) + 'Readings')[0]}
+{(chr(10) * 2).join(__doc__.split(chr(10) + chr(10))[2:]).split('Readings:')[0].strip()}
 
 {chr(10).join(rows)}
 """

@@ -1,5 +1,7 @@
-"""The mechanical patch scenes run through the twin (the FMI master, `colontwin run`) on their default model, the 3-D
-window, beside their healthy run: the paper's patch studies as the twin reports them (issue 20, item 5).
+"""The patch scenes run through the twin (the FMI master, `colontwin run`) on their default model, the 3-D window,
+beside their healthy run: the paper's patch studies as the twin reports them (issue 20, item 5). The mechanical
+patches run on the axial EP; `non_cellularized`, whose patch changes the EP, on the window EP (the axial EP and a
+3-D EP of the window, docs/benchmarks/ep_window.md).
 
     python benchmarks/patch_twin.py                  # run each scene (its own process, one at a time), report
     python benchmarks/patch_twin.py --only report    # the doc part from the stored outputs
@@ -7,8 +9,8 @@ window, beside their healthy run: the paper's patch studies as the twin reports 
 
 Each run is `colontwin run SCENE --preset quick --t-end T --H H` (the FMUs, the axial EP after the cached 550 s
 warm-up, the window at its default level, the one-way lumen); the healthy run of a patch scene is `healthy_window`
-(the same tube, window and settings, the patch's material the host's). `--preset` only carries the displacement
-field (the axial EP and the window do not read it). With one-way coupling and the axial EP, the wall is quasi-static
+(the same tube, window and settings, the patch's material and EP the host's). `--preset` only carries the
+displacement field (the axial EP and the window do not read it). With one-way coupling, the wall is quasi-static
 in the EP's u_s, so H samples the Lame map and does not change it; the catheter reading depends on H through the
 lumen's wall rate (the healthy front: 8 % at H = 0.1 s, 2.6 % at 0.05 s, docs/benchmarks.md). The patch effect of
 each reading: `colontwin compare` (colontwin.manometry.metrics.patch_effect) of the scene against its healthy run
@@ -132,7 +134,8 @@ Peak ratio: the largest rise above baseline at the sensors within the patch's ax
 gap: the largest drop of that amplitude within 2 r_max of the patch centre (negative: a rise), both
 `colontwin compare`'s (compare-<scene>-<reading>/compare.json); velocity: the mean fitted velocity of the events
 `colontwin compare` classes as propagating in the Lame map (1-3 per run here, most events are 'other': no CV
-measurement; the CV of the EP is the healthy one's by construction).
+measurement; the EP's CV is the healthy one's by construction for the mechanical patches; non_cellularized's wave over the
+patch: docs/benchmarks/ep_window.md).
 Mechanics per step: the run's mechanics time over its solves (the window and the section) with its solver
 (`default` and `matfree` reach the same iterates to rounding, docs/benchmarks/window_solvers.md) and its window
 (`whole`, or `half`: `window_mirror`, the patch scenes' default since, 2.6x faster a step in one series there, the

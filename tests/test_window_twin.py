@@ -143,3 +143,20 @@ def test_a_window_run_states_the_patch_front_error():
     other = expected_error({**plan.configuration, "window_cells": 3}, "stiff_patch")
     assert other["variant"] is None and "not measured" in other["note"]
     assert load_front() is not None  # the healthy front is untouched
+
+
+def test_a_window_ep_run_states_the_window_ep_front():
+    """non_cellularized (the window EP) states the window EP front's row at its EP mesh, besides the mechanics'."""
+    import json
+
+    from colontwin.coupling.expected import EP_WINDOW_FRONT, expected_error
+
+    plan = scenes.resolve_plan(scenes.load("non_cellularized"), "quick")
+    assert plan.configuration["ep_window_mesh_size"] == 0.125 and plan.configuration["ep_window_layers"] == 4
+    e = expected_error(plan.configuration, "non_cellularized")["ep_window"]
+    row = next(r for r in json.loads(EP_WINDOW_FRONT.read_text())["rows"] if r["level"] == "h0.125")
+    assert e["level"] == "h0.125" and e["margin_rel_l2"] == row["margin_rel_l2"] > 0 and "not the EP's dt" in e["covers"]
+    other = expected_error({**plan.configuration, "ep_window_layers": 3}, "non_cellularized")["ep_window"]
+    assert other["level"] is None and "not measured" in other["note"]
+    assert "ep_window" not in expected_error(scenes.resolve_plan(scenes.load("stiff_patch"), "quick").configuration,
+                                             "stiff_patch")

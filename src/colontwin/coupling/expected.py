@@ -40,12 +40,39 @@ ERROR_KEYS = ("lame_rel_l2", "lame_peak", "lame_rel_l2_aligned", "lame_shift", "
 WINDOW_FRONT = Path(__file__).with_name("window_front.json")
 
 
+#: The window EP's front written by ``benchmarks/ep_window.py --only report`` (``[ep] mesh_preset = 'window'``): its
+#: levels around the non-cellularized patch against the finest, and the margins' cuts.
+EP_WINDOW_FRONT = Path(__file__).with_name("ep_window_front.json")
+
+
+def ep_window_expected_error(config: Mapping[str, Any], path: Path = EP_WINDOW_FRONT) -> dict[str, Any]:
+    """The window EP front's row at ``config``'s ``ep_window_mesh_size`` and ``ep_window_layers`` (relative L2 of
+    u_s at the front's probes against its finest level, and against longer margins); ``level`` None where there is
+    no such row."""
+    front = json.loads(path.read_text()) if path.exists() else None
+    if front is None:
+        return {"level": None, "note": "no window EP front stored (benchmarks/ep_window.py --only report writes it)"}
+    rows = [r for r in front["rows"] if _same(r["mesh_size"], config.get("ep_window_mesh_size"))
+            and _same(r["layers"], config.get("ep_window_layers"))]
+    if not rows:
+        return {"level": None, "note": f"not measured for window_mesh_size = {config.get('ep_window_mesh_size')}, "
+                                       f"window_layers = {config.get('ep_window_layers')} (docs/benchmarks/ep_window.md)"}
+    return {**rows[0], "covers": front["covers"]}
+
+
 def window_expected_error(config: Mapping[str, Any], scene: str, path: Path = WINDOW_FRONT) -> dict[str, Any]:
     """The window front's errors for a run with ``config`` (:func:`configuration`, ``model = 'window'``): the row of
     ``scene`` at the same window parameters and section cells (relative L2 over the front's samples x 36 sensors of
     the Lame and the catheter map, of the patch's effect on the Lame map, of the p ratio at the patch centre,
     against the scene's patch reference), and ``healthy``: the healthy twin at those parameters against the
     converged section. ``variant`` None where the front has no such row (``note`` says so)."""
+    out = _window_front_error(config, scene, path)
+    if "ep_window_mesh_size" in config:  # the window EP's own front
+        out["ep_window"] = ep_window_expected_error(config)
+    return out
+
+
+def _window_front_error(config: Mapping[str, Any], scene: str, path: Path) -> dict[str, Any]:
     front = json.loads(path.read_text()) if path.exists() else None
     if front is None:
         return {"variant": None, "note": "no window front stored (benchmarks/patch_window.py --only report writes it)"}

@@ -58,10 +58,8 @@ class WindowEP:
 
     ``params``: EP parameters (the patch factors act in the window's patch cells only); ``axial_cells``: the axial
     mesh; ``mesh_size``, ``n_r``, ``aspect``, ``mirror``: the window's layered hexahedral mesh
-    (``build_layered``); ``overlap`` (cm): the end zones the axial state is imposed in. ``warmup`` (s): the axial
-    EP's entrainment run from rest (cached, :meth:`colontwin.ep.EPSolver.warm_up`), after which the window starts
-    from the axial state. Raises ValueError on a window outside the tube, a patch outside the window or an overlap
-    that leaves no interior.
+    (``build_layered``); ``overlap`` (cm): the end zones the axial state is imposed in. Raises ValueError on a
+    window outside the tube, a patch outside the window or an overlap that leaves no interior or reaches the patch.
 
     ``warmup`` (s): both EPs run from rest for this long (the window with its ends imposed), the state cached in
     ``cache_dir`` (default :func:`colontwin.ep.warmup.default_cache_dir`) under a key of both meshes, the EP

@@ -68,5 +68,7 @@ def configuration(scene, preset: str, ep_preset: str | None = None) -> dict[str,
             "model": m["model"],
             "section_cells": int(m["section_cells"]) if m["model"] in SECTION_MODELS else None,
             **({k: m[k] for k in WINDOW_KEYS} if m["model"] == "window" else {}),
+            **({f"ep_{k}": getattr(scene.ep, k) for k in WINDOW_EP_KEYS}
+               if _ep_mesh(scene, preset, ep_preset) == "window" else {}),
             "H": float(scene.run.H), "ep_dt": float(scene.ep.dt), "ep_scheme": scene.ep.scheme, "solver": m["solver"],
             "settings_key": settings_key(scene, preset, ep_preset)}
