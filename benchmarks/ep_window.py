@@ -5,7 +5,8 @@ convergence, the window's margin, and what the patch does to the slow wave.
     python benchmarks/ep_window.py --only report   # the doc part from the stored outputs
 
 The scene: `non_cellularized` (D^p = 0.01 D, reaction x 1e-3 in the patch, r_max 3, r_min 2, 0.3 cm of the 0.5 cm
-wall), its EP time step (dt = 0.1 s), on the half window of the patch's mirror plane. Each level: both EPs from rest
+wall) at dt = 0.1 s (the distal-margin level at the scene's 0.025 s: compared at the common record times, where the
+axial EP's own dt difference is 0.8 %, docs/benchmarks/ep.md), on the half window of the patch's mirror plane. Each level: both EPs from rest
 for the paper's 550 s warm-up (the window with the axial state in its end zones), then 20 s recorded every
 0.1 s at fixed probes: rings of angles 0 .. 180 degrees (0: through the patch centre) at the z of 37 stations over
 the patch and its margin, at mid-patch depth (r_i + 0.15 cm) and mid-rim (r_i + 0.4 cm, the host tissue outside
@@ -52,7 +53,8 @@ COVERS = ("u_s (rel L2) at the probes: mid-patch and mid-rim rings of 13 angles 
           "cm past it, 20 s every 0.1 s after the 550 s warm-up, dt = 0.1 s; 'mesh' against the finest level (0.0625 "
           "cm, 4 layers), 'layers' against 6, 'margin' and 'distal_margin' against windows longer by 2.5 cm at both "
           "ends and by 7.5 cm at the distal end; not the EP's dt, the axial EP's cells, nor the wake past the window")
-WARMUP, T_RECORD, EVERY = 550.0, 20.0, 1  # s; record every EVERY EP steps (dt = 0.1 s)
+WARMUP, T_RECORD, EVERY = 550.0, 20.0, 1
+DT = 0.1  # s: the EP step of the levels (h0.125-d10 ran at the scene's 0.025 s; compared at the common times)  # s; record every EVERY EP steps (dt = 0.1 s)
 ANGLES = np.radians(np.arange(0.0, 181.0, 15.0))
 DEPTHS = {"patch": 0.15, "rim": 0.4}  # cm from r_i
 
@@ -78,7 +80,7 @@ def run(level: str) -> None:
     patch = sc.patch_spec()
     window = (patch.center_z - patch.r_max - m_p, patch.center_z + patch.r_max + m_d)
     t0 = time.perf_counter()
-    ep = WindowEP(dict(sc.ep.values), patch, window=window, mesh_size=h, n_r=n_r, mirror=True, warmup=WARMUP)
+    ep = WindowEP({**sc.ep.values, "dt": DT}, patch, window=window, mesh_size=h, n_r=n_r, mirror=True, warmup=WARMUP)
     build = time.perf_counter() - t0
     z, pts = probes(patch, 2.5)
     sampler = ep.sampler(pts.reshape(-1, 3))
@@ -101,7 +103,7 @@ def run(level: str) -> None:
     step_s = (time.perf_counter() - t0) / steps
     OUT.mkdir(exist_ok=True)
     np.savez(OUT / f"{level}.npz", u_s=np.array(rows), axial=np.array(axial), t=np.array(times), z=z,
-             wake=np.array(wake), wake_axial=np.array(wake_axial), z_wake=z_wake,
+             wake=np.array(wake), wake_axial=np.array(wake_axial), z_wake=z_wake, dt=ep.dt,
              angles=ANGLES, depths=list(DEPTHS), nodes=ep.window.n_nodes, build_s=build, step_s=step_s,
              rss_gb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6)
     ep.close()
@@ -109,6 +111,14 @@ def run(level: str) -> None:
 
 def _rel(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.linalg.norm(a - b) / np.linalg.norm(b))
+
+
+def _diff(d, o) -> float:
+    """rel L2 of level ``d``'s u_s from level ``o``'s at the probes, at the record times both have (a level run at a
+    finer dt records more)."""
+    ta, tb = np.round(d["t"], 6), np.round(o["t"], 6)
+    common = np.intersect1d(ta, tb)
+    return _rel(d["u_s"][np.isin(ta, common)], o["u_s"][np.isin(tb, common)])
 
 
 def _arrival(t: np.ndarray, u: np.ndarray, level: float = 0.5) -> np.ndarray:
@@ -148,10 +158,12 @@ def report() -> None:
     from report import machine, write_part
 
     data = {k: dict(np.load(OUT / f"{k}.npz")) for k in LEVELS if (OUT / f"{k}.npz").exists()}
-    rows = ["| level | mesh size (cm) | layers | margin (cm) | window nodes | s per EP step | differs from | by (rel L2 "
+    for d in data.values():  # the record's step (the levels stored before it was: the scene's dt then, 0.1 s)
+        d.setdefault("dt", np.array(round(float(d["t"][1] - d["t"][0]), 6)))
+    rows = ["| level | mesh size (cm) | layers | margin (cm) | EP dt (s) | window nodes | s per EP step | differs from | by (rel L2 "
             "of u_s at the probes) | what it measures | u_s peak in the patch (mid-patch, centre) | delay at mid-rim "
             "over the centre (s) | velocity over the patch's proximal half, mid-rim (cm/s): axial -> window |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for level, d in data.items():
         h, n_r, margin = LEVELS[level]
         margin = "/".join(f"{m:g}" for m in np.atleast_1d(margin))
@@ -159,8 +171,8 @@ def report() -> None:
         peak = float(np.abs(d["u_s"][:, 0, k, 0]).max())
         cmp = [(o, what) for o, what in COMPARE.get(level, []) if o in data] or [(None, "")]
         for o, what in cmp:
-            diff = f"{_rel(d['u_s'][:, :, :, :], data[o]['u_s']):.2%}" if o else "-"
-            rows.append(f"| {level} | {h:g} | {n_r} | {margin} | {int(d['nodes'])} | {float(d['step_s']):.3f} | "
+            diff = f"{_diff(d, data[o]):.2%}" if o else "-"
+            rows.append(f"| {level} | {h:g} | {n_r} | {margin} | {float(d['dt']):g} | {int(d['nodes'])} | {float(d['step_s']):.3f} | "
                         f"{o or '-'} | {diff} | {what or '-'} | {peak:.3f} | {_delay(d)} | {_cv(d)} |")
     ref = data.get(REFERENCE)
     effect = ""
@@ -202,7 +214,7 @@ Generated by `benchmarks/ep_window.py` ({machine()}). {(chr(10) * 2).join(__doc_
         h, n_r, margin = LEVELS[level]
         if not np.isscalar(margin) or margin != LEVELS["h0.125"][2]:
             continue  # the default margin's rows: the longer ones are what they are compared with
-        errors = {f"{what.replace(' ', '_')}_rel_l2": _rel(d["u_s"], data[o]["u_s"])
+        errors = {f"{what.replace(' ', '_')}_rel_l2": _diff(d, data[o])
                   for o, what in COMPARE.get(level, []) if o in data}
         front.append({"level": level, "mesh_size": h, "layers": n_r, "margin_cm": margin, "nodes": int(d["nodes"]),
                       "step_s": float(d["step_s"]), **errors})

@@ -4,8 +4,8 @@ the patch does to the Lame reading through the EP and through its stiffness, one
     python benchmarks/non_cellularized_window.py                 # run, report
     python benchmarks/non_cellularized_window.py --only report   # the doc section from the stored output
 
-The EP: benchmarks/ep_window.py's level `h0.125` (its cached 550 s warm-up), then SAMPLES quasi-static samples every
-0.5 s over one period. At each sample three mechanics on the same half window (patch_window.py's `layers6-half`,
+The EP: benchmarks/ep_window.py's level `h0.125` (its cached 550 s warm-up, dt = 0.1 s), then 21 quasi-static samples
+every 0.5 s over one period. At each sample three mechanics on the same half window (patch_window.py's `layers6-half`,
 margin 2.5 cm, one-way, no lumen load) and the same section:
 
 * `patch`: the scene (mu_p = 2 mu, the patch's EP), the window's u_s from the window EP, the section's from the axial;
