@@ -53,8 +53,8 @@ COVERS = ("u_s (rel L2) at the probes: mid-patch and mid-rim rings of 13 angles 
           "cm past it, 20 s every 0.1 s after the 550 s warm-up, dt = 0.1 s; 'mesh' against the finest level (0.0625 "
           "cm, 4 layers), 'layers' against 6, 'margin' and 'distal_margin' against windows longer by 2.5 cm at both "
           "ends and by 7.5 cm at the distal end; not the EP's dt, the axial EP's cells, nor the wake past the window")
-WARMUP, T_RECORD, EVERY = 550.0, 20.0, 1
-DT = 0.1  # s: the EP step of the levels (h0.125-d10 ran at the scene's 0.025 s; compared at the common times)  # s; record every EVERY EP steps (dt = 0.1 s)
+WARMUP, T_RECORD, EVERY = 550.0, 20.0, 1  # s; record every EVERY EP steps
+DT = 0.1  # s: the EP step of the levels (h0.125-d10 ran at the scene's 0.025 s; compared at the common times)
 ANGLES = np.radians(np.arange(0.0, 181.0, 15.0))
 DEPTHS = {"patch": 0.15, "rim": 0.4}  # cm from r_i
 
