@@ -101,7 +101,7 @@ def test_the_key_chooses_the_ep_mesh_and_the_unsupported_paths_refuse_it():
     from colontwin.geometry import PRESETS
     from colontwin.parameters import EP
 
-    assert set(EP["mesh_preset"].choices) == {"same", "axial", *PRESETS}  # the geometry presets and the axis
+    assert set(EP["mesh_preset"].choices) == {"same", "axial", "window", *PRESETS}  # the presets, the axis, the window EP
     assert ep_preset(scenes.load("healthy_3d"), "quick") is None  # default 'same'
     scene = scenes.load("healthy_3d", {"ep": {"mesh_preset": "default"}})
     assert ep_preset(scene, "default") is None and ep_preset(scene, "quick") == "default"
