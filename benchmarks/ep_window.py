@@ -15,6 +15,8 @@ the patch's 0.3 cm). Readings:
 * each level's rel L2 difference of u_s at the probes from the finest level (the window mesh's error);
 * the margin: the same mesh with the window 2.5 cm longer at each end (the error of cutting the patch's effect off
   at the window's ends), and 7.5 cm longer at its distal end only, with mid-rim stations in the patch's wake;
+* the time per EP step (each level in its own process beside one to three other jobs on the 2 cores: compare it
+  only roughly);
 * the patch's effect on the wave: u_s inside the patch (its peak), the delay of the wave's arrival (upward
   crossing of u_s = 0.5) at mid-rim over the patch centre against the axial EP at the same z, and the wave's
   velocity along the patch's centre line at mid-rim over its proximal half.

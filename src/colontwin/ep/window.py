@@ -188,9 +188,13 @@ class WindowEP:
     t = property(lambda self: self.axial.t, doc="the EP clock (s)")
 
     # --- readings ---------------------------------------------------------------------------------------------------
+    def axial_values(self, name: str = "u_s") -> np.ndarray:
+        """The axial EP's field ``name`` (one of FIELDS) at its nodes ``z_axial`` (increasing z)."""
+        return getattr(self.axial, name).x.array[self._sort]
+
     def u_s_axial(self, z: np.ndarray) -> np.ndarray:
         """The axial EP's u_s at the tube coordinates ``z`` (cm): the section's input."""
-        return axial_interpolation(self.z_axial, np.asarray(z, dtype=float)) @ self.axial.u_s.x.array[self._sort]
+        return axial_interpolation(self.z_axial, np.asarray(z, dtype=float)) @ self.axial_values()
 
     def sampler(self, points: np.ndarray):
         """A :class:`colontwin.sampling.PointSampler` of the window's P1 fields at ``points`` (n, 3; tube

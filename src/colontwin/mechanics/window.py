@@ -66,6 +66,7 @@ class WindowSensors(WallSensors):
     def sigma_c(self) -> np.ndarray:
         return self._merge(self.section.sigma_c(), self.window.sigma_c() if self.window is not None else None)
 
+
 def window_bounds(patch, margin: float, length: float) -> tuple[float, float]:
     """[z_a, z_b] (cm) of the window around ``patch`` (a :class:`colontwin.geometry.PatchSpec`): its axial extent
     center_z +- r_max plus ``margin`` on each side; ValueError when that leaves the tube (0, ``length``)."""

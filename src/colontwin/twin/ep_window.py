@@ -96,12 +96,12 @@ class WindowEPComponent(EPDelegate, BlockComponent):
         self._publish()
 
     def _publish(self) -> None:
-        ax = self.ep.axial
+        u_s_axial = self.ep.axial_values("u_s")
         u = self.blocks["u_s"]
-        u[:self._n_ax] = ax.u_s.x.array[self.ep._sort]
+        u[:self._n_ax] = u_s_axial
         u[self._n_ax + self._perm] = self.ep.window.u_s.x.array[:self._perm.size]
-        self.blocks["u_s_sensor"][:] = self._to_sensors @ ax.u_s.x.array[self.ep._sort]
-        self.blocks["u_i_sensor"][:] = self._to_sensors @ ax.u_i.x.array[self.ep._sort]
+        self.blocks["u_s_sensor"][:] = self._to_sensors @ u_s_axial
+        self.blocks["u_i_sensor"][:] = self._to_sensors @ self.ep.axial_values("u_i")
 
 
 class WindowInput:
