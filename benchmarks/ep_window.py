@@ -14,7 +14,9 @@ the patch's 0.3 cm). Readings:
 
 * each level's rel L2 difference of u_s at the probes from the finest level (the window mesh's error);
 * the margin: the same mesh with the window 2.5 cm longer at each end (the error of cutting the patch's effect off
-  at the window's ends), and 7.5 cm longer at its distal end only, with mid-rim stations in the patch's wake;
+  at the window's ends), 7.5 cm longer at its distal end only, and reaching the tube's distal end (`[ep]
+  window_distal`'s default: no distal cut, the tube's own no-flux end), with mid-rim stations in the patch's wake;
+  and the window reaching the tube's end against the same 2.5 cm longer proximally (its remaining cut);
 * the time per EP step (each level in its own process beside one to three other jobs on the 2 cores: compare it
   only roughly);
 * the patch's effect on the wave: u_s inside the patch (its peak), the delay of the wave's arrival (upward
@@ -42,19 +44,28 @@ OUT = HERE / "ep_window_outputs"
 SCENE = "non_cellularized"
 #: level -> (mesh_size cm, n_r, margin cm past the patch's axial edges: one value or (proximal, distal))
 LEVELS = {"h0.25": (0.25, 4, 2.5), "h0.125": (0.125, 4, 2.5), "h0.125-nr6": (0.125, 6, 2.5),
-          "h0.0625": (0.0625, 4, 2.5), "h0.125-m5": (0.125, 4, 5.0), "h0.125-d10": (0.125, 4, (2.5, 10.0))}
+          "h0.0625": (0.0625, 4, 2.5), "h0.125-m5": (0.125, 4, 5.0), "h0.125-d10": (0.125, 4, (2.5, 10.0)),
+          "h0.125-end": (0.125, 4, (2.5, 22.0)), "h0.125-end-p5": (0.125, 4, (5.0, 22.0))}
 #: the wake: mid-rim stations on the patch's centre line and the far side (180 degrees) past its distal edge (cm)
 WAKE = np.arange(0.0, 9.01, 1.0)
 REFERENCE = "h0.0625"
 #: each level's comparisons: (other level, what the difference measures)
 COMPARE = {"h0.25": [("h0.0625", "mesh")], "h0.125": [("h0.0625", "mesh"), ("h0.125-nr6", "layers"),
-                                                      ("h0.125-m5", "margin"), ("h0.125-d10", "distal margin")]}
+                                                      ("h0.125-m5", "margin"), ("h0.125-d10", "distal margin"),
+                                                      ("h0.125-end", "distal end")],
+           "h0.125-end": [("h0.125-end-p5", "proximal margin")]}
+#: the front's rows (what a run states): the levels with the default 2.5 cm proximal margin; a level reaching the
+#: tube's distal end takes the mesh error of the level of its mesh (the probes lie in the same mesh over the patch)
+FRONT_LEVELS = ("h0.25", "h0.125", "h0.125-end", "h0.0625")
+LENGTH, MECH_MARGIN = 50.0, 2.5  # cm: the tube, the mechanics' window margin ([ep] window_distal is past it)
 #: the window EP's front a run states (colontwin.coupling.expected.ep_window_expected_error)
 FRONT = HERE.parent / "src" / "colontwin" / "coupling" / "ep_window_front.json"
 COVERS = ("u_s (rel L2) at the probes: mid-patch and mid-rim rings of 13 angles at 37 stations over the patch and 1.5 "
           "cm past it, 20 s every 0.1 s after the 550 s warm-up, dt = 0.1 s; 'mesh' against the finest level (0.0625 "
-          "cm, 4 layers), 'layers' against 6, 'margin' and 'distal_margin' against windows longer by 2.5 cm at both "
-          "ends and by 7.5 cm at the distal end; not the EP's dt, the axial EP's cells, nor the wake past the window")
+          "cm, 4 layers; a window to the tube's end: its mesh's level's), 'layers' against 6, 'margin', "
+          "'distal_margin' and 'distal_end' against windows longer by 2.5 cm at both ends, by 7.5 cm distally and "
+          "reaching the tube's distal end, 'proximal_margin' (a window to the tube's end) against one 2.5 cm longer "
+          "proximally; not the EP's dt, the axial EP's cells, nor (a window short of the tube's end) the wake past it")
 WARMUP, T_RECORD, EVERY = 550.0, 20.0, 1  # s; record every EVERY EP steps
 DT = 0.1  # s: the EP step of the levels (h0.125-d10 ran at the scene's 0.025 s; compared at the common times)
 ANGLES = np.radians(np.arange(0.0, 181.0, 15.0))
@@ -187,14 +198,14 @@ def report() -> None:
                   f"(180 degrees) the wave differs from the axial one by {_rel(u[:, 1, :, -1], a):.2%} (rel L2 over "
                   "the stations).")
     wake = ""
-    longest = max((d for d in data.values() if "z_wake" in d and d["z_wake"].size), key=lambda d: d["z_wake"].size,
-                  default=None)
+    longest = max((d for d in data.values() if "z_wake" in d and d["z_wake"].size),  # ties: the longest window
+                  key=lambda d: (d["z_wake"].size, d["nodes"]), default=None)
     if longest is not None:
         c = longest["z_wake"][0]
         cells = [f"{zz - c:g} cm: {_rel(longest['wake'][:, 0, j], longest['wake_axial'][:, j]):.1%} "
                  f"({_rel(longest['wake'][:, 1, j], longest['wake_axial'][:, j]):.1%} on the far side)"
                  for j, zz in enumerate(longest["z_wake"])]
-        wake = ("*The wake* (the longest distal margin): u_s at mid-rim on the patch's centre line past its distal edge "
+        wake = ("*The wake* (the longest window): u_s at mid-rim on the patch's centre line past its distal edge "
                 "against the axial wave (rel L2 over the record), by the distance from the edge: " + "; ".join(cells) + ".")
     text = f"""# The EP around a non-cellularized patch: the window EP
 
@@ -212,16 +223,29 @@ Generated by `benchmarks/ep_window.py` ({machine()}). {(chr(10) * 2).join(__doc_
         text += "\n" + mechanics_report()
     write_part("ep_window", text)
     front = []  # what a run on the window EP states (colontwin.coupling.expected.ep_window_expected_error)
-    for level, d in data.items():
+    for level in (k for k in FRONT_LEVELS if k in data):
+        d = data[level]
         h, n_r, margin = LEVELS[level]
-        if not np.isscalar(margin) or margin != LEVELS["h0.125"][2]:
-            continue  # the default margin's rows: the longer ones are what they are compared with
+        m_p, m_d = (margin, margin) if np.isscalar(margin) else margin
         errors = {f"{what.replace(' ', '_')}_rel_l2": _diff(d, data[o])
                   for o, what in COMPARE.get(level, []) if o in data}
-        front.append({"level": level, "mesh_size": h, "layers": n_r, "margin_cm": margin, "nodes": int(d["nodes"]),
+        same_mesh = next((k for k in FRONT_LEVELS if LEVELS[k][:2] == (h, n_r) and COMPARE.get(k)
+                          and COMPARE[k][0][1] == "mesh"), None)
+        if "mesh_rel_l2" not in errors and same_mesh not in (None, level) and same_mesh in data:
+            errors["mesh_rel_l2"] = _diff(data[same_mesh], data[COMPARE[same_mesh][0][0]])
+        patch = _patch()
+        front.append({"level": level, "mesh_size": h, "layers": n_r, "margin_cm": [m_p, m_d],
+                      "window_distal": round(m_d - MECH_MARGIN, 6),
+                      "reaches_end": bool(patch.center_z + patch.r_max + m_d >= LENGTH - 1e-9), "nodes": int(d["nodes"]),
                       "step_s": float(d["step_s"]), **errors})
     FRONT.write_text(json.dumps({"scene": SCENE, "reference": REFERENCE, "rows": front, "covers": COVERS}, indent=1)
                      + "\n")
+
+
+def _patch():
+    from colontwin import scenes
+
+    return scenes.load(SCENE).patch_spec()
 
 
 def main(argv=None) -> None:

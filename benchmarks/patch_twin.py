@@ -40,7 +40,18 @@ SCENES = {"stiff_patch": ((), "p: ~5 -> > 7 kPa over the patch (Fig. 6)"),
           "stiff_patch_r2": (("geometry.r_max=2",), "p: ~5 -> > 7 kPa over the patch (Fig. 6)"),
           "soft_patch_r2": (("geometry.r_max=2",), "p: ~5 -> < 3 kPa over the patch (Fig. 8)"),
           "non_cellularized": ((), "p as the stiff patch's (Fig. 6); the wave slowed and reduced over the patch, "
-                               "wavebreaks, a gap in the p_i traces (Fig. NonDiffReact)")}
+                               "wavebreaks, a gap in the p_i traces (Fig. NonDiffReact)"),
+          "conductivity": ((), "p as the stiff patch's (Fig. 6); the CV lower across the patch; a p_i gap more "
+                           "pronounced than the stiff patch's, the surrounding contraction delayed (Fig. 11)"),
+          "conductivity_low": ((), "no significant difference from D^p = 0.1 D (Appendix E)"),
+          "contractility": ((), "p varies significantly against Fig. 6; 0.4 cm displacement around the patch; a p_i "
+                            "gap more pronounced than Fig. 11's (Fig. NonDiffContra)"),
+          "combined": ((), "the effects of the non-cellularized patch and of the halved contractility together "
+                       "(Fig. NonDiffReactContracdis)")}
+#: stored runs of an earlier configuration of a scene, reported beside it: label -> (scene, series suffix, what
+#: differs)
+VARIANTS = {"non_cellularized,t60,distal0": ("non_cellularized", ",t60", "before the window EP reached the tube's "
+                                             "end: window_distal = 0, the section on the axial wave")}
 
 
 #: the runs' series: (t_end s, H s); a series other than the first is labelled by its settings (",t60" ...)
@@ -91,8 +102,11 @@ def report() -> None:
             "the patch (cm): healthy -> patch | Lame events' velocity (cm/s): healthy -> patch | the paper |",
             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     figures, ratios = [], {}
-    for (scene, (sets, paper)), suffix in ((x, _suffix(*series)) for series in SERIES for x in SCENES.items()):
-        healthy, label = _healthy_label(sets, suffix), scene + suffix
+    runs = [(sets, paper, suffix, scene + suffix) for series in SERIES for scene, (sets, paper) in SCENES.items()
+            for suffix in (_suffix(*series),)]
+    runs += [(SCENES[scene][0], f"({why})", suffix, label) for label, (scene, suffix, why) in VARIANTS.items()]
+    for sets, paper, suffix, label in runs:
+        healthy = _healthy_label(sets, suffix)
         if not all(_completed(OUT / x) for x in (label, healthy)):
             continue
         res = {}
@@ -101,7 +115,7 @@ def report() -> None:
         s = json.loads((OUT / label / "summary.json").read_text())
         steps = max(1, int(s["steps"]["mechanics_solves"]))
         eff = {k: v["runs"][1]["patch_effect"] for k, v in res.items()}
-        ratios[scene + suffix] = eff["lame"]["peak_ratio"]
+        ratios[label] = eff["lame"]["peak_ratio"]
         cv = [res["lame"]["runs"][i]["metrics"].get("velocity_cm_s") for i in (0, 1)]
         patch = res["lame"]["runs"][1]["patch"]
         drops = [_radius_drop(OUT / x, patch["center_z"], patch["r_max"]) for x in (healthy, label)]

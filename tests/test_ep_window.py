@@ -122,8 +122,61 @@ def test_the_twin_exchange_carries_the_window_ep_to_the_mechanics(tmp_path):
         direct = PointSampler(comp.ep.window.V, pts - np.array([0.0, 0.0, KW["window"][0]]))(comp.ep.window.u_s)
         assert np.abs(direct).max() > 0.1  # a field that is not zero
         np.testing.assert_allclose(read.window(u_s), np.ravel(direct), atol=1e-12)
-        np.testing.assert_allclose(read.axial(u_s), comp.ep.u_s_axial(np.linspace(0.0, 10.0, 401)), atol=1e-12)
+        # the section's part: the axial EP outside the window's interior, the window's cross-section mean inside
+        z_ax = np.linspace(0.0, 10.0, 401)
+        inside = (z_ax >= 3.0) & (z_ax <= 7.0)
+        np.testing.assert_allclose(read.axial(u_s), comp.ep.section_values(), atol=1e-12)
+        np.testing.assert_allclose(read.axial(u_s)[~inside], comp.ep.u_s_axial(z_ax)[~inside], atol=1e-12)
+        assert np.abs(read.axial(u_s)[inside] - comp.ep.u_s_axial(z_ax)[inside]).max() > 1e-3  # the patch's mean
         with pytest.raises(ValueError, match="window exchange"):
             read.window(u_s[:-1])
     finally:
         comp.close()
+
+
+@pytest.mark.parametrize("mirror", [True, False])
+def test_cross_section_mean_converges(mirror, tmp_path):
+    """CrossSectionMean of P1 fields on the window mesh (curved hexahedra), against the exact means: 1 + x + z / 10
+    has the mean 1 + z / 10; x^2 + y^2 the area-weighted (r dr) mean (r_o^2 + r_i^2) / 2 = 7.625 (the unweighted
+    radial mean, 7.583, is 0.55 % off it). Both errors fall at order 2 (measured 4x: 2.1e-3 -> 3.6e-4 and 1.4e-3 ->
+    3.6e-4 from 0.5 cm and 2 layers to 0.25 cm and 4)."""
+    import dolfinx
+
+    from colontwin.ep.window import CrossSectionMean, window_geometry
+
+    z = np.linspace(3.0, 7.0, 9)
+    errors = []
+    for h, n_r in ((0.5, 2), (0.25, 4)):
+        g = window_geometry(PATCH, KW["window"], mesh_size=h, n_r=n_r, mirror=mirror, cache_dir=tmp_path)
+        V = dolfinx.fem.functionspace(g.mesh, ("Lagrange", 1))
+        mean = CrossSectionMean(V, z, KW["window"][0], 2.5, 3.0, spacing=h, half_from=0.0 if mirror else None)
+        f = dolfinx.fem.Function(V)
+        f.interpolate(lambda x: 1.0 + x[0] + (x[2] + KW["window"][0]) / 10.0)
+        linear = np.abs(mean(f) - (1.0 + z / 10.0)).max()
+        f.interpolate(lambda x: x[0] ** 2 + x[1] ** 2)
+        errors.append((linear, np.abs(mean(f) / 7.625 - 1.0).max()))
+    (l0, q0), (l1, q1) = errors
+    assert l0 / l1 > 3.0 and q0 / q1 > 3.0 and q1 < 1e-3
+
+
+def test_a_window_at_the_tube_end_keeps_the_tube_end(tmp_path):
+    """A window reaching the tube's distal end imposes the axial state only at its proximal end (its distal face is
+    the tube's no-flux end); with the host's factors it is the axial EP to the mesh error, and so is the section's
+    input (the window's cross-section mean there)."""
+    with WindowEP(HOST, PATCH, mesh_size=0.25, mesh_cache_dir=tmp_path, **{**KW, "window": (2.5, 10.0)}) as ep:
+        assert ep.inner_ends == (True, False) and ep.interior == (3.0, 10.0)
+        assert ep.x[ep.ends, 2].max() <= 3.0 + 1e-12 and ep.ends.size > 0
+        ep.axial.warm_up(100.0, use_cache=False)
+        ep.start()
+        ua, uw, sec, ax = [], [], [], []
+        for _ in range(100):
+            ep.step()
+            ua.append(ep._to_all @ ep.axial.u_s.x.array)
+            uw.append(ep.window.u_s.x.array.copy())
+            sec.append((ep.section_values() - ep.axial_values())[ep.z_axial >= 3.0])
+            ax.append(ep.axial_values()[ep.z_axial >= 3.0])
+        ua, uw = np.array(ua), np.array(uw)
+        assert np.linalg.norm(uw - ua) / np.linalg.norm(ua) < 0.01
+        assert np.linalg.norm(sec) / np.linalg.norm(ax) < 0.01
+        with pytest.raises(ValueError, match="must not reach the patch"):
+            WindowEP(HOST, PATCH, mesh_size=0.5, mesh_cache_dir=tmp_path, **{**KW, "window": (3.7, 10.0)})

@@ -129,6 +129,16 @@ def test_the_patch_scenes_resolve_to_the_window_on_the_axial_ep():
     assert (plan.mechanics_model, plan.ep_preset, plan.ep_axial_cells, plan.u_s_axial) == ("window", "window", 1600, False)
     with pytest.raises(SceneError, match="needs \\[mechanics\\] model = 'window'"):  # it shares the mechanics' window
         scenes.resolve_plan(scenes.load("non_cellularized", {"mechanics": {"model": "full"}}), "quick")
+    # the window EP: the mechanics' window, reaching [ep] window_distal further distally, at most to the tube's end
+    from colontwin.mechanics.window import window_bounds
+    from colontwin.twin.ep_window import ep_window_bounds
+
+    sc = scenes.load("non_cellularized")
+    assert window_bounds(sc.patch_spec(), 2.5, 50.0) == (19.5, 30.5) and ep_window_bounds(sc, 50.0) == (19.5, 50.0)
+    assert ep_window_bounds(scenes.load("non_cellularized", {"ep": {"window_distal": 5.0}}), 50.0) == (19.5, 35.5)
+    assert ep_window_bounds(scenes.load("non_cellularized", {"ep": {"window_distal": 0.0}}), 50.0) == (19.5, 30.5)
+    with pytest.raises(SceneError, match="window_distal"):
+        scenes.load("non_cellularized", {"ep": {"window_distal": -1.0}})
 
 
 def test_a_window_run_states_the_patch_front_error():
@@ -154,8 +164,13 @@ def test_a_window_ep_run_states_the_window_ep_front():
     plan = scenes.resolve_plan(scenes.load("non_cellularized"), "quick")
     assert plan.configuration["ep_window_mesh_size"] == 0.125 and plan.configuration["ep_window_layers"] == 4
     e = expected_error(plan.configuration, "non_cellularized")["ep_window"]
-    row = next(r for r in json.loads(EP_WINDOW_FRONT.read_text())["rows"] if r["level"] == "h0.125")
-    assert e["level"] == "h0.125" and e["margin_rel_l2"] == row["margin_rel_l2"] > 0 and "not the EP's dt" in e["covers"]
+    rows = {r["level"]: r for r in json.loads(EP_WINDOW_FRONT.read_text())["rows"]}
+    # the default window EP reaches the tube's distal end: its row, whose remaining cut is the proximal margin
+    assert e["level"] == "h0.125-end" and e["reaches_end"] and "not the EP's dt" in e["covers"]
+    assert 0 < e["proximal_margin_rel_l2"] < e["mesh_rel_l2"] == rows["h0.125"]["mesh_rel_l2"]
+    short = expected_error({**plan.configuration, "ep_window_distal": 0.0}, "non_cellularized")["ep_window"]
+    assert short["level"] == "h0.125" and short["distal_end_rel_l2"] > 5 * short["mesh_rel_l2"]  # the cut-off wake
+    assert expected_error({**plan.configuration, "ep_window_distal": 5.0}, "non_cellularized")["ep_window"]["level"] is None
     other = expected_error({**plan.configuration, "ep_window_layers": 3}, "non_cellularized")["ep_window"]
     assert other["level"] is None and "not measured" in other["note"]
     assert "ep_window" not in expected_error(scenes.resolve_plan(scenes.load("stiff_patch"), "quick").configuration,

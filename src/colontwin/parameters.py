@@ -115,6 +115,9 @@ EP = _table(
           kind="int"),
     Param("window_overlap", 0.5, "cm", "the window EP's end zones, where the axial EP's state is imposed "
           "(mesh_preset = 'window')", lo=0, lo_open=True),
+    Param("window_distal", 100.0, "cm", "how far the window EP reaches past the mechanics' window distally, at most to "
+          "the tube's distal end (the default: the patch's wake does not decay within 10 cm, docs/benchmarks/ep_window.md; "
+          "mesh_preset = 'window')", lo=0),
 )
 
 #: why alpha < 1: the singular F_a (eq. 3); the literal activation's tighter limit is checked with gamma_max

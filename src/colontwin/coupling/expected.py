@@ -46,17 +46,21 @@ EP_WINDOW_FRONT = Path(__file__).with_name("ep_window_front.json")
 
 
 def ep_window_expected_error(config: Mapping[str, Any], path: Path = EP_WINDOW_FRONT) -> dict[str, Any]:
-    """The window EP front's row at ``config``'s ``ep_window_mesh_size`` and ``ep_window_layers`` (relative L2 of
-    u_s at the front's probes against its finest level, and against longer margins); ``level`` None where there is
-    no such row."""
+    """The window EP front's row at ``config``'s ``ep_window_mesh_size``, ``ep_window_layers`` and
+    ``ep_window_distal`` (a row whose window reaches the tube's end matches every run reaching at least as far; the
+    front's tube) (relative L2 of u_s at the front's probes against its finest level, and against longer margins);
+    ``level`` None where there is no such row."""
     front = json.loads(path.read_text()) if path.exists() else None
     if front is None:
         return {"level": None, "note": "no window EP front stored (benchmarks/ep_window.py --only report writes it)"}
+    distal = float(config.get("ep_window_distal", 0.0))
     rows = [r for r in front["rows"] if _same(r["mesh_size"], config.get("ep_window_mesh_size"))
-            and _same(r["layers"], config.get("ep_window_layers"))]
+            and _same(r["layers"], config.get("ep_window_layers"))
+            and _same(r.get("window_distal", 0.0), min(distal, r["window_distal"]) if r.get("reaches_end") else distal)]
     if not rows:
         return {"level": None, "note": f"not measured for window_mesh_size = {config.get('ep_window_mesh_size')}, "
-                                       f"window_layers = {config.get('ep_window_layers')} (docs/benchmarks/ep_window.md)"}
+                                       f"window_layers = {config.get('ep_window_layers')}, window_distal = {distal:g} "
+                                       "(docs/benchmarks/ep_window.md)"}
     return {**rows[0], "covers": front["covers"]}
 
 

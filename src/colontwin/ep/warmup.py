@@ -24,7 +24,7 @@ log = logging.getLogger(__name__)
 
 #: parameters that do not change the EP-only warm-up trajectory (the mesh itself is in the solver's fingerprint)
 _NOT_IN_KEY = ("mechano_electric_feedback", "mesh_preset", "axial_cells", "window_mesh_size", "window_layers",
-               "window_overlap")
+               "window_overlap", "window_distal")
 
 
 def default_cache_dir() -> Path:

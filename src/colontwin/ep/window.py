@@ -33,9 +33,10 @@ import dolfinx_solver  # noqa: F401  (must precede dolfinx / petsc4py)
 import numpy as np
 
 from colontwin.ep.solver import FIELDS, EPSolver
+from colontwin.geometry import TAGS
 from colontwin.transfer import axial_interpolation
 
-__all__ = ["WindowEP", "window_geometry"]
+__all__ = ["CrossSectionMean", "WindowEP", "window_geometry"]
 
 
 def window_geometry(patch, window: tuple[float, float], *, inner_radius: float = 2.5, wall_thickness: float = 0.5,
@@ -50,6 +51,40 @@ def window_geometry(patch, window: tuple[float, float], *, inner_radius: float =
     return build_layered(length=z_b - z_a, inner_radius=float(inner_radius), wall_thickness=float(wall_thickness),
                          mesh_size=float(mesh_size), patch=local, n_r=int(n_r), aspect=float(aspect),
                          cell="hexahedron", mirror=bool(mirror), cache_dir=cache_dir)
+
+
+class CrossSectionMean:
+    """The wall's cross-section means of a scalar field on ``V`` (the window's P1 space, local z) at the stations
+    ``z`` (cm, tube coordinates; the window at ``z_a``): the trapezoidal rule in the angle, ``spacing`` (cm) apart at
+    mid-wall (over the half angle [a, a + pi] of a half tube from ``half_from`` = a (rad): the mean of the
+    mirror-symmetric field; spectrally accurate for a smooth periodic one), and ``n_radial`` Gauss-Legendre points
+    in the radius weighted by r (the wall's area element r dr dtheta) between ``r_i`` and ``r_o`` (cm).
+    ``mean(f)`` -> (len(z),)."""
+
+    def __init__(self, V, z: np.ndarray, z_a: float, r_i: float, r_o: float, *, spacing: float,
+                 half_from: float | None = None, n_radial: int = 6):
+        from colontwin.sampling import PointSampler
+
+        self.z = np.asarray(z, dtype=float)
+        span = 2.0 * np.pi if half_from is None else np.pi
+        n = max(8, int(np.ceil(span * 0.5 * (r_i + r_o) / float(spacing))))
+        if half_from is None:
+            theta, w_theta = 2.0 * np.pi * np.arange(n) / n, np.ones(n)
+        else:
+            theta, w_theta = float(half_from) + np.pi * np.arange(n + 1) / n, np.ones(n + 1)
+            w_theta[[0, -1]] = 0.5
+        x, w = np.polynomial.legendre.leggauss(int(n_radial))
+        r = r_i + 0.5 * (x + 1.0) * (r_o - r_i)
+        self.weights = np.outer(w_theta, w * r)
+        self.weights /= self.weights.sum()
+        pts = np.empty((self.z.size, theta.size, r.size, 3))
+        pts[..., 0] = np.cos(theta)[None, :, None] * r[None, None, :]
+        pts[..., 1] = np.sin(theta)[None, :, None] * r[None, None, :]
+        pts[..., 2] = self.z[:, None, None] - float(z_a)
+        self._sample = PointSampler(V, pts)
+
+    def __call__(self, f) -> np.ndarray:
+        return np.einsum("zij,ij->z", self._sample(f), self.weights)
 
 
 class WindowEP:
@@ -86,13 +121,18 @@ class WindowEP:
         if patch is not None and not z_a + patch.r_max < patch.center_z < z_b - patch.r_max:
             raise ValueError(f"the patch (z = {patch.center_z} +- {patch.r_max} cm) must lie inside the EP window "
                              f"{window}")
-        if not (0.0 < float(overlap) and 2.0 * float(overlap) < z_b - z_a):
+        #: the window's ends inside the tube (an end at the tube's own end keeps the tube's no-flux condition)
+        self.inner_ends = (z_a > 0.0, z_b < float(length))
+        o_a, o_b = (float(overlap) if e else 0.0 for e in self.inner_ends)
+        if not (0.0 < float(overlap) and o_a + o_b < z_b - z_a):
             raise ValueError(f"parameter 'overlap' must be positive and leave an interior in the window of "
                              f"{z_b - z_a:g} cm, got {overlap}")
-        if patch is not None and not (z_a + overlap < patch.center_z - patch.r_max
-                                      and patch.center_z + patch.r_max < z_b - overlap):
+        if patch is not None and not (z_a + o_a < patch.center_z - patch.r_max
+                                      and patch.center_z + patch.r_max < z_b - o_b):
             raise ValueError(f"the overlap ({overlap:g} cm at each end) must not reach the patch")
         self.z_a, self.z_b, self.length, self.overlap = z_a, z_b, float(length), float(overlap)
+        #: the window's interior (cm): where it is not the axial state
+        self.interior = (z_a + o_a, z_b - o_b)
         params = dict(params)
         axial_mesh = dolfinx.mesh.create_interval(MPI.COMM_SELF, int(axial_cells), [0.0, self.length])
         self.axial = EPSolver(axial_mesh, params, length=self.length, axis=0, cache_dir=cache_dir)
@@ -108,11 +148,14 @@ class WindowEP:
         #: the window's nodes' tube coordinates (cm) and the end zones' nodes
         self.x = self.window.V.tabulate_dof_coordinates() + np.array([0.0, 0.0, z_a])
         z = self.x[:, 2]
-        self.ends = np.flatnonzero((z <= z_a + self.overlap + 1e-12) | (z >= z_b - self.overlap - 1e-12))
+        self.ends = np.flatnonzero((self.inner_ends[0] & (z <= self.interior[0] + 1e-12))
+                                   | (self.inner_ends[1] & (z >= self.interior[1] - 1e-12)))
         self._to_ends = axial_interpolation(self.z_axial, z[self.ends])[:, np.argsort(order)]
         self._to_all = axial_interpolation(self.z_axial, z)[:, np.argsort(order)]
         self._sort = order
         self.cache_dir = cache_dir
+        self._angle = np.radians(patch.center_angle) if patch is not None else 0.0
+        self._mean = None
         if warmup > 0:
             self.warm_up(float(warmup))
         else:
@@ -191,6 +234,24 @@ class WindowEP:
     def axial_values(self, name: str = "u_s") -> np.ndarray:
         """The axial EP's field ``name`` (one of FIELDS) at its nodes ``z_axial`` (increasing z)."""
         return getattr(self.axial, name).x.array[self._sort]
+
+    def section_values(self, name: str = "u_s") -> np.ndarray:
+        """The field ``name`` (one of FIELDS) at the axial nodes ``z_axial`` as the section reads it: the axial EP's,
+        and in the window's ``interior`` the window's cross-section mean at the node's z (:class:`CrossSectionMean`
+        at stations ``mesh_size`` / 2 apart, linear in between), so the section sees the ring mean of the patch's
+        wake where the window EP has one."""
+        if self._mean is None:
+            g = self.geometry
+            half = TAGS["mirror"] in np.unique(g.facet_tags.values)
+            lo, hi = self.interior
+            z = np.linspace(lo, hi, int(np.ceil((hi - lo) / (0.5 * g.mesh_size))) + 1)
+            self._mean = CrossSectionMean(self.window.V, z, self.z_a, g.inner_radius, g.inner_radius + g.wall_thickness,
+                                          spacing=g.mesh_size, half_from=self._angle if half else None)
+            self._mean_nodes = np.flatnonzero((self.z_axial >= lo) & (self.z_axial <= hi))
+        vals = self.axial_values(name).copy()
+        vals[self._mean_nodes] = np.interp(self.z_axial[self._mean_nodes], self._mean.z,
+                                           self._mean(getattr(self.window, name)))
+        return vals
 
     def u_s_axial(self, z: np.ndarray) -> np.ndarray:
         """The axial EP's u_s at the tube coordinates ``z`` (cm): the section's input."""

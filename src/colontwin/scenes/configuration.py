@@ -17,8 +17,8 @@ from colontwin.scenes.studies import STUDIES
 #: scene settings that do not change the maps of the window a front compares (bookkeeping, the window's length)
 #: (the EP's mesh is in the key as the resolved ``meshes``, not as the scene's ``mesh_preset`` spelling)
 #: (with the axial EP, ``meshes.ep`` is 'axial/<axial_cells>'; ``axial_cells`` changes nothing on a 3-D EP mesh;
-#: with the window EP it is 'window/<axial_cells>/<window_mesh_size>/<window_layers>/<window_overlap>')
-WINDOW_EP_KEYS = ("window_mesh_size", "window_layers", "window_overlap")
+#: with the window EP it is 'window/<axial_cells>/<window_mesh_size>/<window_layers>/<window_overlap>/<window_distal>')
+WINDOW_EP_KEYS = ("window_mesh_size", "window_layers", "window_overlap", "window_distal")
 NOT_IN_KEY = {"run": ("t_end", "checkpoint_every", "fmu_ranks", "max_halvings", "mode"),
               "ep": ("mesh_preset", "axial_cells", *WINDOW_EP_KEYS)}
 

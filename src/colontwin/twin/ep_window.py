@@ -1,12 +1,14 @@
 """The twin's EP with a patch that changes it (``[ep] mesh_preset = "window"``): the window EP
 (:class:`colontwin.ep.window.WindowEP`) in ColonEP, and what ColonMechanics' window reads of it.
 
-The exchange (``u_s``): the axial EP's ``axial_cells + 1`` nodes (increasing z: the section's input, as with the
-axial EP), followed by the window EP's P1 nodes in its mesh's input node order (the gmsh node order of the baked
-``ep_window.msh``, the same file in both FMUs, so the order does not depend on the solver's dof numbering). The
-mechanics' window interpolates the second part at its own nodes (:class:`WindowInput`). ``u_s_sensor`` and
-``u_i_sensor`` are the axial EP's (the catheter's rings are read by the mechanics; these two outputs are the EP's
-own record).
+The window EP reaches from the mechanics' window's proximal end to ``[ep] window_distal`` past its distal end (at
+most the tube's end: the patch's wake, docs/benchmarks/ep_window.md). The exchange (``u_s``): the section's input at
+the axial EP's ``axial_cells + 1`` nodes (increasing z; :meth:`colontwin.ep.window.WindowEP.section_values`: the
+axial EP's u_s, and inside the window EP its cross-section mean), followed by the window EP's P1 nodes in its
+mesh's input node order (the gmsh node order of the baked ``ep_window.msh``, the same file in both FMUs, so the
+order does not depend on the solver's dof numbering). The mechanics' window interpolates the second part at its
+own nodes (:class:`WindowInput`). ``u_s_sensor`` and ``u_i_sensor`` are the section's values at the sensors (the
+catheter's rings are read by the mechanics; these two outputs are the EP's own record).
 
 Serial. Units: cm, s.
 """
@@ -25,11 +27,13 @@ __all__ = ["WindowEPComponent", "WindowInput", "window_exchange_size", "ep_windo
 
 
 def ep_window_bounds(scene, length: float) -> tuple[float, float]:
-    """[z_a, z_b] (cm): the mechanics' window of ``scene`` (``[mechanics] window_margin`` around its patch), which
-    the window EP shares."""
+    """[z_a, z_b] (cm) of the window EP of ``scene`` on a tube of ``length`` (cm): the mechanics' window
+    (``[mechanics] window_margin`` around its patch) reaching ``[ep] window_distal`` further distally, at most to the
+    tube's end."""
     from colontwin.mechanics.window import window_bounds
 
-    return window_bounds(scene.patch_spec(), float(scene.mechanics.window_margin), float(length))
+    z_a, z_b = window_bounds(scene.patch_spec(), float(scene.mechanics.window_margin), float(length))
+    return z_a, min(z_b + float(scene.ep.window_distal), float(length))
 
 
 def ep_window_geometry(scene, length: float, inner_radius: float, wall_thickness: float):
@@ -96,12 +100,12 @@ class WindowEPComponent(EPDelegate, BlockComponent):
         self._publish()
 
     def _publish(self) -> None:
-        u_s_axial = self.ep.axial_values("u_s")
+        u_s_section = self.ep.section_values("u_s")
         u = self.blocks["u_s"]
-        u[:self._n_ax] = u_s_axial
+        u[:self._n_ax] = u_s_section
         u[self._n_ax + self._perm] = self.ep.window.u_s.x.array[:self._perm.size]
-        self.blocks["u_s_sensor"][:] = self._to_sensors @ u_s_axial
-        self.blocks["u_i_sensor"][:] = self._to_sensors @ self.ep.axial_values("u_i")
+        self.blocks["u_s_sensor"][:] = self._to_sensors @ u_s_section
+        self.blocks["u_i_sensor"][:] = self._to_sensors @ self.ep.section_values("u_i")
 
 
 class WindowInput:
