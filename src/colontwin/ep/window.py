@@ -202,7 +202,12 @@ class WindowEP:
                  "afterwards in %s)", duration, self.window.n_nodes, cache)
         for s in (self.axial, self.window):
             s.reset()
-        self.advance(duration)
+        import time
+
+        start = time.perf_counter()
+        for k in range(1, 11):  # progress every tenth (a 94k-node window at dt = 0.025 s: about an hour alone)
+            self.advance(duration * k / 10.0)
+            log.info("window EP warm-up: %g of %g s (%.0f s of wall time)", self.t, duration, time.perf_counter() - start)
         if use_cache:
             cache.mkdir(parents=True, exist_ok=True)
             tmp = path.with_name(f"{path.stem}.tmp{os.getpid()}.npz")
