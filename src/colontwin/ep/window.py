@@ -11,10 +11,11 @@ still is, as for the mechanics window (:mod:`colontwin.mechanics.window`). So th
    ``mesh_size`` around), with the patch's factors in its cells, and eps_i(z) of the whole tube at the nodes'
    tube coordinate z (``EPSolver``'s ``z_offset``).
 
-After every step the window's state (u_s, v_s, u_i, v_i) in the ``overlap`` at each end (nodes within ``overlap``
-cm of the window's end faces) is overwritten by the axial state at the nodes' z (the P1 interpolant): the axial
-wave enters the window at both ends, one-way (what the patch does to the wave outside the window is not fed back;
-:meth:`WindowEP` users measure that by growing the window). The window starts from the axial state at its nodes'
+After every step the window's state (u_s, v_s, u_i, v_i) in the ``overlap`` at each end inside the tube (nodes
+within ``overlap`` cm of such an end face; a window end at the tube's end keeps the tube's no-flux condition) is
+overwritten by the axial state at the nodes' z (the P1 interpolant): the axial wave enters the window there,
+one-way (what the patch does to the wave outside the window is not fed back; :meth:`WindowEP` users measure that
+by growing the window). The window starts from the axial state at its nodes'
 z (the healthy solution) and the patch acts from then on, or, with ``warmup``, both run from rest for ``warmup`` s
 (the paper's entrainment run, Appendix A: inside a non-cellularized patch the reaction is 1e-3 times the host's,
 so its state relaxes over hundreds of seconds and the warm-up must include it), cached on disk. ``mirror``: the half tube on one side of the plane
@@ -259,7 +260,8 @@ class WindowEP:
         return vals
 
     def u_s_axial(self, z: np.ndarray) -> np.ndarray:
-        """The axial EP's u_s at the tube coordinates ``z`` (cm): the section's input."""
+        """The axial EP's u_s at the tube coordinates ``z`` (cm) (the healthy wave; the section reads
+        :meth:`section_values`)."""
         return axial_interpolation(self.z_axial, np.asarray(z, dtype=float)) @ self.axial_values()
 
     def sampler(self, points: np.ndarray):
