@@ -1,7 +1,7 @@
 """The patch scenes run through the twin (the FMI master, `colontwin run`) on their default model, the 3-D window,
 beside their healthy run: the paper's patch studies as the twin reports them (issue 20, item 5). The mechanical
-patches run on the axial EP; `non_cellularized`, whose patch changes the EP, on the window EP (the axial EP and a
-3-D EP of the window, docs/benchmarks/ep_window.md).
+patches run on the axial EP; the scenes whose patch changes the EP (`non_cellularized`, `conductivity`, ...) on the
+window EP (the axial EP and a 3-D EP from the window to the tube's distal end, docs/benchmarks/ep_window.md).
 
     python benchmarks/patch_twin.py                  # run each scene (its own process, one at a time), report
     python benchmarks/patch_twin.py --only report    # the doc part from the stored outputs
@@ -160,8 +160,16 @@ each pair side by side; the first rows 20 s.
 
 {chr(10).join(figures)}
 
-**Reading the table.** The four patches are mechanical (cellularized): the EP and its conduction velocity are the
-healthy one's (the axial EP); the Lame events' velocity moves only because the patch reshapes the map near it.
+**Reading the table.** The four patches stiff_patch ... soft_patch_r2 are mechanical (cellularized): the EP and its
+conduction velocity are the healthy one's (the axial EP); the Lame events' velocity moves only because the patch
+reshapes the map near it. The EP patches (`conductivity`: D^p = 0.1 D; `non_cellularized`) run on the window EP to
+the tube's distal end: the patch delays the wave over it and in its wake (docs/benchmarks/ep_window.md), which
+changes the Lame map along the whole distal tube (below), and their Lame gap near the patch is the delayed
+contraction beside it. `conductivity` at 60 s: Lame peak ratio 1.056 against the stiff patch's 1.184 at the same
+stiffness, a Lame gap of 0.13 kPa where the stiff patch has none; the paper: no significant change of p against
+the stiff patch, and a p_i gap more pronounced than the stiff patch's "because the contraction of the tissue
+surrounding the patch is delayed" (Fig. 11): the gap agrees, the p comparison is not the same reading (the paper's
+p is the mechanics' hydrostatic pressure over the patch).
 The Lame reading over the patch is where a stiff patch shows (its wall carries more of the hoop load); the
 catheter reads the lumen's pressure, set by the ring-mean inner radius, which a patch covering a third of the
 circumference barely changes. The paper's figures show the mechanics' hydrostatic pressure p over the patch (~5 ->
@@ -182,6 +190,11 @@ window's samples did not show that for the soft pair (docs/benchmarks/patch_wind
 0.992 / 1.012 at r_max 3). Not investigated; both are below the catheter's H error on the healthy front (8 % at
 H = 0.1 s).
 """
+    zones = _zones()
+    if zones:
+        text += ("\n*Where the EP patches change the maps* (the 60 s runs on the window EP; a run not completed over its "
+                 "streamed rows, resumable with `colontwin run --resume benchmarks/patch_twin_outputs/<label>`): relative "
+                 "L2 of the map over the common rows by sensor zone: " + zones + ".\n")
     write_part("patch_twin", text)
 
 
@@ -219,6 +232,38 @@ def _half_vs_whole() -> str:
         parts.append(f"{scene}: Lame map {rel(ph[:n], pw[:n]):.2%} apart, patch-effect map {rel(ph[:n] - hh[:n], pw[:n] - hw[:n]):.1%}, "
                      f"peak ratio {peak:.3f} half against {whole['peak_ratio']:.3f} whole")
     return "; ".join(parts) or "no pair of both series"
+
+
+def _zones() -> str:
+    """Where the 60 s runs on the window EP change the maps (completed or not: over their streamed rows, the start-up
+    row dropped): per reading the relative L2 difference of the map from the healthy run's, and from a stored
+    variant's, over the rows both have, at the sensors near the patch (within r_max), distal and proximal to the
+    mechanics' window (2.5 cm margin)."""
+    def rows(label: str, name: str) -> np.ndarray:
+        return np.loadtxt(OUT / label / name, delimiter=",", skiprows=1, ndmin=2)[1:, 1:]
+
+    rel = lambda a, b: np.linalg.norm(a - b) / np.linalg.norm(b)  # noqa: E731
+    parts = []
+    for scene, (sets, _) in SCENES.items():
+        label, healthy = scene + ",t60", _healthy_label(sets, ",t60")
+        if not (OUT / label / "hrm_lame.csv").exists() or not _completed(OUT / healthy):
+            continue
+        if json.loads((OUT / label / "summary.json").read_text())["configuration"].get("ep_preset") != "window":
+            continue
+        done = "" if _completed(OUT / label) else ", not completed"
+        summary = json.loads((OUT / healthy / "summary.json").read_text())
+        z, c, r = np.array(summary["sensor_z_cm"]), 25.0, 3.0  # the catalogue's patch: z = 25 cm, r_max 3 cm
+        zones = {"near": np.abs(z - c) <= r, "distal": z > c + r + 2.5, "proximal": z < c - r - 2.5}
+        others = [(healthy, "healthy")] + [(v, "variant " + v) for v, (sc, sfx, _) in VARIANTS.items()
+                                           if sc == scene and sfx == ",t60" and _completed(OUT / v)]
+        for reading, name in (("Lame", "hrm_lame.csv"), ("catheter", "hrm.csv")):
+            own = rows(label, name)
+            for other, what in others:
+                ref = rows(other, name)
+                n = min(len(own), len(ref))
+                cells = ", ".join(f"{k} {rel(own[:n, m], ref[:n, m]):.1%}" for k, m in zones.items())
+                parts.append(f"{label} ({n} rows{done}, {reading}) against {what}: {cells}")
+    return "; ".join(parts)
 
 
 def _num(x) -> str:
