@@ -251,9 +251,12 @@ def _zones() -> str:
         if json.loads((OUT / label / "summary.json").read_text())["configuration"].get("ep_preset") != "window":
             continue
         done = "" if _completed(OUT / label) else ", not completed"
-        summary = json.loads((OUT / healthy / "summary.json").read_text())
-        z, c, r = np.array(summary["sensor_z_cm"]), 25.0, 3.0  # the catalogue's patch: z = 25 cm, r_max 3 cm
-        zones = {"near": np.abs(z - c) <= r, "distal": z > c + r + 2.5, "proximal": z < c - r - 2.5}
+        from colontwin import scenes
+
+        sc = scenes.load(scene)
+        z = np.array(json.loads((OUT / healthy / "summary.json").read_text())["sensor_z_cm"])
+        c, r, m = sc.patch_spec().center_z, sc.patch_spec().r_max, float(sc.mechanics.window_margin)
+        zones = {"near": np.abs(z - c) <= r, "distal": z > c + r + m, "proximal": z < c - r - m}
         others = [(healthy, "healthy")] + [(v, "variant " + v) for v, (sc, sfx, _) in VARIANTS.items()
                                            if sc == scene and sfx == ",t60" and _completed(OUT / v)]
         for reading, name in (("Lame", "hrm_lame.csv"), ("catheter", "hrm.csv")):

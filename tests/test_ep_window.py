@@ -159,24 +159,32 @@ def test_cross_section_mean_converges(mirror, tmp_path):
     assert l0 / l1 > 3.0 and q0 / q1 > 3.0 and q1 < 1e-3
 
 
-def test_a_window_at_the_tube_end_keeps_the_tube_end(tmp_path):
-    """A window reaching the tube's distal end imposes the axial state only at its proximal end (its distal face is
-    the tube's no-flux end); with the host's factors it is the axial EP to the mesh error, and so is the section's
-    input (the window's cross-section mean there)."""
-    with WindowEP(HOST, PATCH, mesh_size=0.25, mesh_cache_dir=tmp_path, **{**KW, "window": (2.5, 10.0)}) as ep:
+def _tube_end_errors(h: float, mesh_dir) -> tuple[float, float]:
+    """rel L2 over 10 s of a window reaching the tube's end from the axial EP, the patch with the host's factors: the
+    window's u_s at its nodes, and the section's input (its cross-section mean) at the axial nodes past z = 3 cm."""
+    with WindowEP(HOST, PATCH, mesh_size=h, mesh_cache_dir=mesh_dir, **{**KW, "window": (2.5, 10.0)}) as ep:
         assert ep.inner_ends == (True, False) and ep.interior == (3.0, 10.0)
-        assert ep.x[ep.ends, 2].max() <= 3.0 + 1e-12 and ep.ends.size > 0
+        assert ep.ends.size > 0 and ep.x[ep.ends, 2].max() <= 3.0 + 1e-12  # no end zone at the tube's end
         ep.axial.warm_up(100.0, use_cache=False)
         ep.start()
         ua, uw, sec, ax = [], [], [], []
+        past = ep.z_axial >= 3.0
         for _ in range(100):
             ep.step()
             ua.append(ep._to_all @ ep.axial.u_s.x.array)
             uw.append(ep.window.u_s.x.array.copy())
-            sec.append((ep.section_values() - ep.axial_values())[ep.z_axial >= 3.0])
-            ax.append(ep.axial_values()[ep.z_axial >= 3.0])
-        ua, uw = np.array(ua), np.array(uw)
-        assert np.linalg.norm(uw - ua) / np.linalg.norm(ua) < 0.01
-        assert np.linalg.norm(sec) / np.linalg.norm(ax) < 0.01
-        with pytest.raises(ValueError, match="must not reach the patch"):
-            WindowEP(HOST, PATCH, mesh_size=0.5, mesh_cache_dir=tmp_path, **{**KW, "window": (3.7, 10.0)})
+            sec.append((ep.section_values() - ep.axial_values())[past])
+            ax.append(ep.axial_values()[past])
+        ua = np.array(ua)
+        return (float(np.linalg.norm(np.array(uw) - ua) / np.linalg.norm(ua)),
+                float(np.linalg.norm(sec) / np.linalg.norm(ax)))
+
+
+def test_a_window_at_the_tube_end_keeps_the_tube_end(tmp_path):
+    """A window reaching the tube's distal end imposes the axial state only at its proximal end (its distal face is
+    the tube's no-flux end); with the host's factors it converges to the axial EP, and so does the section's input
+    (the window's cross-section mean there): measured 1.39 % -> 0.44 % and 2.5 % -> 0.73 % from 0.5 to 0.25 cm."""
+    (w0, s0), (w1, s1) = (_tube_end_errors(h, tmp_path) for h in (0.5, 0.25))
+    assert w0 / w1 > 2.5 and s0 / s1 > 2.5 and w1 < 0.01 and s1 < 0.01
+    with pytest.raises(ValueError, match="must not reach the patch"):
+        WindowEP(HOST, PATCH, mesh_size=0.5, mesh_cache_dir=tmp_path, **{**KW, "window": (3.7, 10.0)})
