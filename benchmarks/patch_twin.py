@@ -50,8 +50,13 @@ SCENES = {"stiff_patch": ((), "p: ~5 -> > 7 kPa over the patch (Fig. 6)"),
                        "(Fig. NonDiffReactContracdis)")}
 #: stored runs of an earlier configuration of a scene, reported beside it: label -> (scene, series suffix, what
 #: differs)
+_U_MEAN = ("before the section read the ring mean of gamma: gamma of the window EP's cross-section mean of u_s "
+           "(docs/benchmarks/section_input.md)")
 VARIANTS = {"non_cellularized,t60,distal0": ("non_cellularized", ",t60", "before the window EP reached the tube's "
-                                             "end: window_distal = 0, the section on the axial wave")}
+                                             "end: window_distal = 0, the section on the axial wave"),
+            "non_cellularized,t60,u-mean": ("non_cellularized", ",t60", _U_MEAN),
+            "conductivity,t60,u-mean": ("conductivity", ",t60", _U_MEAN),
+            "combined,t60,u-mean": ("combined", ",t60", _U_MEAN)}
 
 
 #: the runs' series: (t_end s, H s); a series other than the first is labelled by its settings (",t60" ...)
@@ -257,8 +262,9 @@ def _zones() -> str:
         z = np.array(json.loads((OUT / healthy / "summary.json").read_text())["sensor_z_cm"])
         c, r, m = sc.patch_spec().center_z, sc.patch_spec().r_max, float(sc.mechanics.window_margin)
         zones = {"near": np.abs(z - c) <= r, "distal": z > c + r + m, "proximal": z < c - r - m}
-        others = [(healthy, "healthy")] + [(v, "variant " + v) for v, (sc, sfx, _) in VARIANTS.items()
-                                           if sc == scene and sfx == ",t60" and _completed(OUT / v)]
+        others = [(healthy, "healthy")] + [(v, "variant " + v + ("" if _completed(OUT / v) else ", not completed"))
+                                           for v, (sc, sfx, _) in VARIANTS.items()
+                                           if sc == scene and sfx == ",t60" and (OUT / v / "hrm_lame.csv").exists()]
         for reading, name in (("Lame", "hrm_lame.csv"), ("catheter", "hrm.csv")):
             own = rows(label, name)
             for other, what in others:

@@ -130,6 +130,31 @@ def test_the_twin_exchange_carries_the_window_ep_to_the_mechanics(tmp_path):
         assert np.abs(read.axial(u_s)[inside] - comp.ep.u_s_axial(z_ax)[inside]).max() > 1e-3  # the patch's mean
         with pytest.raises(ValueError, match="window exchange"):
             read.window(u_s[:-1])
+        # what the mechanics' section reads: outside the window EP the first part, inside it the ring mean of gamma
+        # of the window EP's field at each section node (ActivationMean), not gamma of the ring mean of u_s
+        from colontwin.ep.window import RingSamples
+        from colontwin.mechanics.activation import ActivationMean, gamma
+
+        act = {"beta1": 10.0, "beta2": 10.0, "V_th": 0.5, "activation": "smooth"}
+        R, Z = np.meshgrid(np.linspace(2.5, 3.0, 3), np.linspace(0.0, 10.0, 81))
+        nodes = np.stack([R.ravel(), Z.ravel()], axis=1)
+        read = WindowInput(load_colon(g.msh_path), KW["window"][0], KW["axial_cells"], pts, nodes=nodes,
+                           reduce=ActivationMean(act))
+        base = np.full(len(nodes), -1.0)
+        sec = read.section(u_s, base)
+        inside = (nodes[:, 1] >= 2.5) & (nodes[:, 1] <= 7.5)
+        assert np.array_equal(np.sort(read.inside), np.flatnonzero(inside)) and np.all(sec[~inside] == -1.0)
+        ring = RingSamples(comp.ep.window.V, nodes[inside], KW["window"][0], spacing=0.5, half_from=0.0)
+        g_of = lambda v: gamma(v, 10.0, 10.0, 0.5)  # noqa: E731
+        np.testing.assert_allclose(g_of(sec[inside]), g_of(ring(comp.ep.window.u_s)) @ ring.weights, atol=1e-12)
+        # u_s = 0.7 + 0.3 cos(theta) in the window: gamma's ring mean is that of the exact field (to the P1
+        # interpolant's error), gamma(u) of 0.6362 (the plain ring mean 0.7 would give 0.7476)
+        X = comp.ep.window.V.tabulate_dof_coordinates()[:comp._perm.size]
+        u_cos = u_s.copy()
+        u_cos[KW["axial_cells"] + 1 + comp._perm] = 0.7 + 0.3 * X[:, 0] / np.hypot(X[:, 0], X[:, 1])
+        theta = 2.0 * np.pi * np.arange(720) / 720
+        exact = g_of(0.7 + 0.3 * np.cos(theta)).mean()
+        np.testing.assert_allclose(g_of(read.section(u_cos, base)[inside]), exact, rtol=2e-3)  # measured 4.8e-4
     finally:
         comp.close()
 

@@ -1,7 +1,8 @@
 """The 3-D window as the twin's mechanics model (``[mechanics] model = "window"``, colontwin.twin.window): the patch
 scenes resolve to it with the axial EP; its lumen load is the follower pressure on both solvers (a uniform lumen
 pressure q equals p0 + q); a restored state steps again to the same outputs; u_s reaches the window's nodes exactly
-where it is linear. FMU equals component: tests/test_colon_fmus.py."""
+where it is linear. FMU equals component: tests/test_colon_fmus.py; the FMI master equals the in-process loop on the window EP, whose
+ColonEP state rolls back exactly."""
 
 from __future__ import annotations
 
@@ -175,3 +176,43 @@ def test_a_window_ep_run_states_the_window_ep_front():
     assert other["level"] is None and "not measured" in other["note"]
     assert "ep_window" not in expected_error(scenes.resolve_plan(scenes.load("stiff_patch"), "quick").configuration,
                                              "stiff_patch")
+
+
+#: non_cellularized on the window EP's coarsest mesh (0.5 cm, 2 layers) and the mechanics' COARSE window, 16 s of warm-up,
+#: 4 steps of 0.1 s (the FMI path is that of every level)
+WINDOW_EP_SMALL = {"ep": {"window_mesh_size": 0.5, "window_layers": 2, "dt": 0.1, "axial_cells": 200},
+                   "mechanics": COARSE, "run": {"warmup": 16.0, "t_end": 0.4, "H": 0.1}}
+
+
+def test_fmi_master_equals_the_inprocess_loop_with_the_window_ep(tmp_path):
+    """`colontwin run non_cellularized` on the window EP through the FMUs (a subprocess: the FMI master, which also
+    rolls ColonEP's state back once and steps again to the same blocks) and in process: the same maps to round-off."""
+    import subprocess
+    import sys
+
+    from colontwin.coupling.scene import run_scene
+
+    code = ("import sys; from pathlib import Path; import numpy as np; from colontwin import scenes; "
+            "from colontwin.coupling.scene import run_scene; from colontwin.coupling.fmpy_backend import FmuStepper; "
+            "from colontwin.paths import repo_fmus_dir; from colontwin.twin.specs import ensure_fmus; "
+            f"scene = scenes.load('non_cellularized', {WINDOW_EP_SMALL!r}); "
+            "fmus = ensure_fmus(scenes.resolve_plan(scene, 'quick'), scene, sys.argv[2], repo_fmus_dir()); "
+            "run_scene(scene, sys.argv[1], 'quick', driver='fmpy', progress=False, fmus=fmus); "
+            "ep = FmuStepper(fmus['ColonEP'], 'ep', Path(sys.argv[2])); "
+            "ep.initialize({**scene.ep.as_dict(), 'patch_enabled': True, 'warmup': 16.0}); "
+            "before = ep.get_block('u_s'); state = ep.slave.getFMUstate(); ep.slave.doStep(0.0, 0.1); "
+            "first = ep.get_block('u_s'); assert np.abs(first - before).max() > 1e-3; "
+            "ep.slave.setFMUstate(state); ep.slave.doStep(0.0, 0.1); "
+            "assert np.array_equal(ep.get_block('u_s'), first) and ep.get('last_error') == ''; "
+            "ep.slave.freeFMUstate(state); ep.close()")
+    fmu = subprocess.run([sys.executable, "-c", code, str(tmp_path / "fmu"), str(tmp_path / "fmus")],
+                         capture_output=True, text=True)
+    assert fmu.returncode == 0, fmu.stderr[-3000:]
+    run_scene(scenes.load("non_cellularized", WINDOW_EP_SMALL), tmp_path / "direct", "quick", driver="direct",
+              progress=False)
+    for name in ("hrm.csv", "hrm_lame.csv"):
+        a = np.loadtxt(tmp_path / "fmu" / name, delimiter=",", skiprows=1)
+        b = np.loadtxt(tmp_path / "direct" / name, delimiter=",", skiprows=1)
+        assert a.shape == b.shape == (4, 37)
+        assert np.abs(b[:, 1:]).max() > 1e-4  # the wall moves: not a comparison of zeros
+        assert np.allclose(a, b, rtol=1e-10, atol=1e-12), name

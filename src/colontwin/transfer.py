@@ -182,10 +182,19 @@ class SectionSampler:
         rows = np.repeat(np.arange(len(nodes)), n_th * 4)
         n_dofs = V_us3d.dofmap.index_map.size_local + V_us3d.dofmap.index_map.num_ghosts
         self.matrix = csr_matrix((w.ravel() / n_th, (rows, cols.ravel())), shape=(len(nodes), n_dofs))
+        #: the ring's points one by one (node-major), for a mean of a function of u_s (:meth:`samples`)
+        self.points = csr_matrix((w.ravel(), (np.repeat(np.arange(len(pts)), 4), cols.ravel())),
+                                 shape=(len(pts), n_dofs))
+        self.shape, self.weights = (len(nodes), n_th), np.full(n_th, 1.0 / n_th)
 
     def __call__(self, u_s3d) -> np.ndarray:
         arr = u_s3d.x.array if hasattr(u_s3d, "x") else np.asarray(u_s3d, dtype=float)
         return self.matrix @ arr
+
+    def samples(self, u_s3d) -> np.ndarray:
+        """The field at each node's ring points, (n_nodes, n_theta) (the ring mean is ``samples @ weights``)."""
+        arr = u_s3d.x.array if hasattr(u_s3d, "x") else np.asarray(u_s3d, dtype=float)
+        return (self.points @ arr).reshape(self.shape)
 
 
 class _BlockInput:
@@ -210,12 +219,19 @@ class _BlockInput:
 
 class SectionInput(_BlockInput):
     """The ``u_s`` block -> the section's P1 ``nodes`` (R, Z) (cm): given at the 3-D P1 space ``V3``'s nodes (input
-    order ``perm``), its ring mean (:class:`SectionSampler`); given at the increasing axial stations ``u_s_z`` (cm),
-    its P1 interpolant in z at the nodes' Z (:func:`axial_interpolation`: exact for the axial EP's field)."""
+    order ``perm``), its ring mean (:class:`SectionSampler`), or with ``reduce`` (``reduce(samples, weights)``, e.g.
+    :class:`colontwin.mechanics.activation.ActivationMean`) that of the ring's samples; given at the increasing axial
+    stations ``u_s_z`` (cm), its P1 interpolant in z at the nodes' Z (:func:`axial_interpolation`: exact for the
+    axial EP's field)."""
 
-    def __init__(self, V3, perm: np.ndarray, nodes: np.ndarray, u_s_z: np.ndarray | None = None):
+    def __init__(self, V3, perm: np.ndarray, nodes: np.ndarray, u_s_z: np.ndarray | None = None, reduce=None):
         nodes = np.asarray(nodes)
-        super().__init__(V3, perm, nodes[:, 1], u_s_z, lambda: SectionSampler(V3, nodes, "ring"))
+
+        def sampler():
+            ring = SectionSampler(V3, nodes, "ring")
+            return ring if reduce is None else (lambda arr: reduce(ring.samples(arr), ring.weights))
+
+        super().__init__(V3, perm, nodes[:, 1], u_s_z, sampler)
 
 
 class PointInput(_BlockInput):

@@ -37,7 +37,7 @@ from colontwin.ep.solver import FIELDS, EPSolver
 from colontwin.geometry import TAGS
 from colontwin.transfer import axial_interpolation
 
-__all__ = ["CrossSectionMean", "WindowEP", "window_geometry"]
+__all__ = ["CrossSectionMean", "RingSamples", "WindowEP", "angle_rule", "half_from", "window_geometry"]
 
 
 def window_geometry(patch, window: tuple[float, float], *, inner_radius: float = 2.5, wall_thickness: float = 0.5,
@@ -54,6 +54,50 @@ def window_geometry(patch, window: tuple[float, float], *, inner_radius: float =
                          cell="hexahedron", mirror=bool(mirror), cache_dir=cache_dir)
 
 
+def angle_rule(radius: float, spacing: float, half_from: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The trapezoidal rule in the angle (rad) with points ``spacing`` (cm) apart at ``radius`` (cm), at least 8:
+    over the whole circle, or over the half [a, a + pi] from ``half_from`` = a (the mean of a field mirror-symmetric
+    about the plane at a). Returns (theta, weights), the weights summing to 1."""
+    span = 2.0 * np.pi if half_from is None else np.pi
+    n = max(8, int(np.ceil(span * float(radius) / float(spacing))))
+    if half_from is None:
+        theta, w = 2.0 * np.pi * np.arange(n) / n, np.ones(n)
+    else:
+        theta, w = float(half_from) + np.pi * np.arange(n + 1) / n, np.ones(n + 1)
+        w[[0, -1]] = 0.5
+    return theta, w / w.sum()
+
+
+def half_from(geometry, patch=None) -> float | None:
+    """The start angle (rad) of :func:`angle_rule`'s half for the window mesh ``geometry``: the angle of ``patch``
+    (default the mesh's own) when the mesh is the half on one side of the patch's mirror plane, else None."""
+    if TAGS["mirror"] not in np.unique(geometry.facet_tags.values):
+        return None
+    patch = geometry.patch if patch is None else patch
+    return float(np.radians(patch.center_angle)) if patch is not None else 0.0
+
+
+class RingSamples:
+    """A scalar P1 field on ``V`` (the window's space, local z; the window at ``z_a``) around the rings through the
+    (r, z) ``nodes`` (n, 2; cm, tube coordinates), by :func:`angle_rule` (``spacing`` cm apart at each ring's
+    radius, ``half_from`` as there): ``samples(f)`` -> (n, k), with ``weights`` (k,) the rule's. The rings' own
+    angle counts differ with r, so each ring takes the count of the largest radius."""
+
+    def __init__(self, V, nodes: np.ndarray, z_a: float, *, spacing: float, half_from: float | None = None):
+        from colontwin.sampling import PointSampler
+
+        nodes = np.asarray(nodes, dtype=float).reshape(-1, 2)
+        theta, self.weights = angle_rule(nodes[:, 0].max(initial=1.0), spacing, half_from)
+        pts = np.empty((len(nodes), theta.size, 3))
+        pts[..., 0] = nodes[:, :1] * np.cos(theta)
+        pts[..., 1] = nodes[:, :1] * np.sin(theta)
+        pts[..., 2] = nodes[:, 1:2] - float(z_a)
+        self._sample = PointSampler(V, pts)
+
+    def __call__(self, f) -> np.ndarray:
+        return np.asarray(self._sample(f))
+
+
 class CrossSectionMean:
     """The wall's cross-section means of a scalar field on ``V`` (the window's P1 space, local z) at the stations
     ``z`` (cm, tube coordinates; the window at ``z_a``): the trapezoidal rule in the angle, ``spacing`` (cm) apart at
@@ -67,13 +111,7 @@ class CrossSectionMean:
         from colontwin.sampling import PointSampler
 
         self.z = np.asarray(z, dtype=float)
-        span = 2.0 * np.pi if half_from is None else np.pi
-        n = max(8, int(np.ceil(span * 0.5 * (r_i + r_o) / float(spacing))))
-        if half_from is None:
-            theta, w_theta = 2.0 * np.pi * np.arange(n) / n, np.ones(n)
-        else:
-            theta, w_theta = float(half_from) + np.pi * np.arange(n + 1) / n, np.ones(n + 1)
-            w_theta[[0, -1]] = 0.5
+        theta, w_theta = angle_rule(0.5 * (r_i + r_o), spacing, half_from)
         x, w = np.polynomial.legendre.leggauss(int(n_radial))
         r = r_i + 0.5 * (x + 1.0) * (r_o - r_i)
         self.weights = np.outer(w_theta, w * r)
@@ -155,7 +193,7 @@ class WindowEP:
         self._to_all = axial_interpolation(self.z_axial, z)[:, np.argsort(order)]
         self._sort = order
         self.cache_dir = cache_dir
-        self._angle = np.radians(patch.center_angle) if patch is not None else 0.0
+        self._patch = patch
         self._mean = None
         if warmup > 0:
             self.warm_up(float(warmup))
@@ -248,11 +286,10 @@ class WindowEP:
         wake where the window EP has one."""
         if self._mean is None:
             g = self.geometry
-            half = TAGS["mirror"] in np.unique(g.facet_tags.values)
             lo, hi = self.interior
             z = np.linspace(lo, hi, int(np.ceil((hi - lo) / (0.5 * g.mesh_size))) + 1)
             self._mean = CrossSectionMean(self.window.V, z, self.z_a, g.inner_radius, g.inner_radius + g.wall_thickness,
-                                          spacing=g.mesh_size, half_from=self._angle if half else None)
+                                          spacing=g.mesh_size, half_from=half_from(g, self._patch))
             self._mean_nodes = np.flatnonzero((self.z_axial >= lo) & (self.z_axial <= hi))
         vals = self.axial_values(name).copy()
         vals[self._mean_nodes] = np.interp(self.z_axial[self._mean_nodes], self._mean.z,

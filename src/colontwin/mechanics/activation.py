@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from types import SimpleNamespace
+from typing import Mapping
 
 import numpy as np
 
@@ -57,3 +58,54 @@ def gamma_max(beta1: float, beta2: float, V_th: float, kind: str = "smooth", V_m
     x = np.linspace(0.0, max(V_max - V_th, 0.0), 2001)
     vals = (1.0 - np.exp(1.0 - beta1 * x)) * (1.0 - np.exp(1.0 - beta2 * x))
     return float(max(vals.max(), (1.0 - math.e) ** 2))
+
+
+#: the parameters of gamma(V) (the mechanics group)
+ACTIVATION_KEYS = ("beta1", "beta2", "V_th", "activation")
+
+
+def gamma_inverse(g, beta1: float, beta2: float, V_th: float, kind: str = "smooth") -> np.ndarray:
+    """The potential V >= V_th (dimensionless) with gamma(V) = ``g`` for 0 <= g < 1 (V_th where g = 0): 'smooth'
+    only, strictly increasing above V_th (bisection in V - V_th, 64 halvings: to round-off). ValueError for
+    'literal' (not monotone: eq. 4 as printed has no inverse) or g outside [0, 1)."""
+    if kind != "smooth":
+        raise ValueError(f"gamma_inverse needs the monotone activation 'smooth', got {kind!r}")
+    g = np.asarray(g, dtype=float)
+    if g.size and (g.min() < 0.0 or g.max() >= 1.0):
+        raise ValueError(f"gamma_inverse: g must lie in [0, 1), got [{g.min()}, {g.max()}]")
+    lo = np.zeros_like(g)
+    hi = -np.log1p(-np.sqrt(g)) / min(beta1, beta2)  # gamma(V_th + hi) >= (1 - e^{-min(beta) hi})^2 = g
+    for _ in range(64):
+        mid = 0.5 * (lo + hi)
+        below = gamma(V_th + mid, beta1, beta2, V_th) < g
+        lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+    return V_th + 0.5 * (lo + hi)
+
+
+class ActivationMean:
+    """What an axisymmetric section reads of a u_s that varies around the tube: the potential whose gamma is the
+    weighted mean of gamma over ``samples`` (n, k) around each ring (``weights`` (k,), summing to 1), i.e. the
+    ring mean of the active strain amplitude, not gamma of the ring mean of u_s. Where u_s does not vary around
+    the ring the two agree; where it does, gamma's threshold makes them differ at leading order (a ring half at
+    rest and half active has a mean u_s at V_th: no activation at all). To first order in the strain the section
+    carries the active strain's n = 0 Fourier mode exactly (docs/model/coupling.md, 'What the section reads').
+    With the 'literal' activation (no inverse) it is the plain mean of u_s. ``params``: the mechanics parameters
+    (:data:`ACTIVATION_KEYS` read; :meth:`update` on a parameter change)."""
+
+    def __init__(self, params: Mapping):
+        self.update(params)
+
+    def update(self, params: Mapping) -> None:
+        for k in ACTIVATION_KEYS:
+            if k in params:
+                setattr(self, k, float(params[k]) if k != "activation" else str(params[k]))
+
+    def __call__(self, samples: np.ndarray, weights: np.ndarray) -> np.ndarray:
+        samples, weights = np.asarray(samples, dtype=float), np.asarray(weights, dtype=float)
+        mean_u = samples @ weights
+        if self.activation != "smooth":
+            return mean_u
+        g = gamma(samples, self.beta1, self.beta2, self.V_th) @ weights
+        on = g > 0.0  # else every sample is at or below V_th: gamma is 0 either way
+        mean_u[on] = gamma_inverse(np.minimum(g[on], np.nextafter(1.0, 0.0)), self.beta1, self.beta2, self.V_th)
+        return mean_u

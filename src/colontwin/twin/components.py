@@ -158,6 +158,8 @@ class MechanicsDelegate:
 
     def update_params(self, values: Mapping[str, Any]) -> None:
         self.mech.update_params(dict(values))
+        if getattr(self, "activation_mean", None) is not None:  # what the section reads of a 3-D u_s follows gamma
+            self.activation_mean.update(values)
 
     def get_state(self) -> dict:
         return self.mech.get_state()

@@ -7,8 +7,10 @@ the axial EP's ``axial_cells + 1`` nodes (increasing z; :meth:`colontwin.ep.wind
 axial EP's u_s, and inside the window EP its cross-section mean), followed by the window EP's P1 nodes in its
 mesh's input node order (the gmsh node order of the baked ``ep_window.msh``, the same file in both FMUs, so the
 order does not depend on the solver's dof numbering). The mechanics' window interpolates the second part at its
-own nodes (:class:`WindowInput`). ``u_s_sensor`` and ``u_i_sensor`` are the section's values at the sensors (the
-catheter's rings are read by the mechanics; these two outputs are the EP's own record).
+own nodes, and the mechanics' section reads the first part outside the window EP and, inside it, the ring mean of
+gamma of the second (:class:`WindowInput`, :class:`colontwin.mechanics.activation.ActivationMean`).
+``u_s_sensor`` and ``u_i_sensor`` are the first part's values at the sensors (the catheter's rings are read by the
+mechanics; these two outputs are the EP's own record).
 
 Serial. Units: cm, s.
 """
@@ -112,11 +114,15 @@ class WindowInput:
     """The mechanics' side of the exchange: ``u_s`` (the whole block) -> (u_s at the axial nodes, u_s at
     ``points``, (n, 3) tube coordinates in cm inside the window) by the window EP mesh's P1 interpolant.
     ``geometry``: the window EP's mesh (``ep_window.msh``, local z), ``z_a`` (cm) its place, ``cells`` the axial
-    EP's cells."""
+    EP's cells. With the section's ``nodes`` ((n, 2): r, z in cm) and ``reduce`` (a
+    :class:`colontwin.mechanics.activation.ActivationMean`), :meth:`section` gives the section's input from the
+    window EP's rings through the nodes inside it."""
 
-    def __init__(self, geometry, z_a: float, cells: int, points: np.ndarray):
+    def __init__(self, geometry, z_a: float, cells: int, points: np.ndarray, nodes: np.ndarray | None = None,
+                 reduce=None):
         import dolfinx
 
+        from colontwin.ep.window import RingSamples, half_from
         from colontwin.geometry import input_node_order
         from colontwin.sampling import PointSampler
 
@@ -127,13 +133,32 @@ class WindowInput:
         self._n_ax = int(cells) + 1
         self.size = window_exchange_size(cells, n)
         self._sample = PointSampler(self.V, np.asarray(points, dtype=float) - np.array([0.0, 0.0, float(z_a)]))
+        self._rings = None
+        if nodes is not None:
+            nodes = np.asarray(nodes, dtype=float)
+            z = nodes[:, 1] - float(z_a)
+            eps = 1e-9 * max(1.0, geometry.length)
+            self.inside = np.flatnonzero((z >= -eps) & (z <= geometry.length + eps))  # the window EP's z range
+            self._rings = RingSamples(self.V, nodes[self.inside], float(z_a), spacing=geometry.mesh_size,
+                                      half_from=half_from(geometry))
+            self._reduce = reduce
 
     def axial(self, u_s: np.ndarray) -> np.ndarray:
         return np.asarray(u_s)[:self._n_ax]
 
-    def window(self, u_s: np.ndarray) -> np.ndarray:
+    def _field(self, u_s: np.ndarray):
         u_s = np.asarray(u_s)
         if u_s.size != self.size:
             raise ValueError(f"u_s has {u_s.size} values, the window exchange {self.size}")
         self._f.x.array[:self._perm.size] = u_s[self._n_ax + self._perm]
-        return np.asarray(self._sample(self._f)).ravel()
+        return self._f
+
+    def window(self, u_s: np.ndarray) -> np.ndarray:
+        return np.asarray(self._sample(self._field(u_s))).ravel()
+
+    def section(self, u_s: np.ndarray, values: np.ndarray) -> np.ndarray:
+        """The section's input: ``values`` (at the section's nodes, from the axial part), and at the nodes inside the
+        window EP ``reduce`` of its ring through each node (the activation-equivalent ring mean)."""
+        out = np.array(values, dtype=float)
+        out[self.inside] = self._reduce(self._rings(self._field(u_s)), self._rings.weights)
+        return out

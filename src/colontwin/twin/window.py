@@ -9,7 +9,8 @@ the whole tube as the (r, z) section and the wall around the patch in 3-D, layer
   plane; the section: ``section_cells`` through the wall (square cells).
   docs/benchmarks/patch_window.md measures these levels against the patch reference.
 * ``u_s`` (at the 3-D mesh's nodes, input order; or at the axial EP's stations ``u_s_z``) -> the section's nodes
-  (:class:`colontwin.transfer.SectionInput`: the ring mean, or the axial interpolant) and the window's P1 nodes
+  (:class:`colontwin.transfer.SectionInput`: the activation-equivalent ring mean,
+  :class:`colontwin.mechanics.activation.ActivationMean`, or the axial interpolant) and the window's P1 nodes
   (:class:`colontwin.transfer.PointInput`: the 3-D field where the EP is 3-D, e.g. around a non-cellularized patch).
 * ``displacement`` (3 per node of the run's 3-D mesh, which carries the fields for ParaView and a 3-D EP): the
   section revolved to each node's angle, the window's own displacement at the nodes inside [z_a, z_b].
@@ -44,6 +45,7 @@ class WindowMechanicsComponent(MechanicsDelegate, BlockComponent):
 
         from dolfinx import fem
 
+        from colontwin.mechanics.activation import ACTIVATION_KEYS, ActivationMean
         from colontwin.mechanics.window import SectionWindow, WindowSensors, window_bounds
         from colontwin.parameters import resolve
         from colontwin.sampling import sampler_for
@@ -55,6 +57,8 @@ class WindowMechanicsComponent(MechanicsDelegate, BlockComponent):
         if geometry.patch is None:
             raise ValueError("mechanics.model = 'window' needs a mesh with a patch: the window is placed around it")
         params = dict(params)
+        self.activation_mean = ActivationMean(resolve("mechanics", {k: params[k] for k in ACTIVATION_KEYS
+                                                                    if k in params}).as_dict())
         m = resolve("mechanics", {k: v for k, v in params.items() if k in WINDOW_KEYS + ("section_cells",)})
         self.mech = SectionWindow(params, geometry.patch, window=window_bounds(geometry.patch, m.window_margin,
                                                                               geometry.length), sensor_z=np.asarray(sensor_z, float),
@@ -75,13 +79,15 @@ class WindowMechanicsComponent(MechanicsDelegate, BlockComponent):
 
                 if u_s_z is None:
                     raise ValueError("u_s_window needs the axial EP's nodes u_s_z")
-                self._ep_window = WindowInput(u_s_window[0], float(u_s_window[1]), u_s_z.size - 1, self.mech.x_window)
+                self._ep_window = WindowInput(u_s_window[0], float(u_s_window[1]), u_s_z.size - 1, self.mech.x_window,
+                                              nodes=self.mech.section.nodes(), reduce=self.activation_mean)
                 n_u_s = self._ep_window.size
             super().__init__(mechanics_interface(n, z_profile.size, self.lumen_load,
                                                  (geometry.inner_radius, geometry.outer_radius), n_u_s), buffers)
             self.perm = node_permutation(V3, n)
             sec = self.mech.section
-            self._u_s_section = SectionInput(V3, self.perm, sec.nodes(), u_s_z)
+            # a 3-D u_s: the section reads the ring mean of gamma (ActivationMean), not gamma of the ring mean
+            self._u_s_section = SectionInput(V3, self.perm, sec.nodes(), u_s_z, reduce=self.activation_mean)
             self._u_s_window = PointInput(V3, self.perm, self.mech.x_window, u_s_z)
             x = self._revolve_points = V3.tabulate_dof_coordinates()[:n]
             self._revolve = SectionRevolve(sec.V_u, x)
@@ -101,9 +107,10 @@ class WindowMechanicsComponent(MechanicsDelegate, BlockComponent):
         if self.lumen_load:
             self.mech.set_lumen_pressure(self.z_profile, self.blocks["p_lumen_profile"])
         u_s = self.blocks["u_s"]
-        if self._ep_window is not None:  # the window EP's exchange: the section reads the axial part
-            first, second = self.mech.solve_values(self._u_s_section(self._ep_window.axial(u_s)),
-                                                   self._ep_window.window(u_s))
+        if self._ep_window is not None:  # the window EP's exchange: the section reads the axial part, and the
+            # window EP's rings where it has them (the activation-equivalent ring mean, ActivationMean)
+            sec = self._ep_window.section(u_s, self._u_s_section(self._ep_window.axial(u_s)))
+            first, second = self.mech.solve_values(sec, self._ep_window.window(u_s))
         else:
             first, second = self.mech.solve_values(self._u_s_section(u_s), self._u_s_window(u_s))
         self.scalars["newton_iterations"] = int(first.iterations) + int(second.iterations)
