@@ -170,8 +170,11 @@ conduction velocity are the healthy one's (the axial EP); the Lame events' veloc
 reshapes the map near it. The EP patches (`conductivity`: D^p = 0.1 D; `non_cellularized`) run on the window EP to
 the tube's distal end: the patch delays the wave over it and in its wake (docs/benchmarks/ep_window.md), which
 changes the Lame map along the whole distal tube (below), and their Lame gap near the patch is the delayed
-contraction beside it. `conductivity` at 60 s: Lame peak ratio 1.056 against the stiff patch's 1.184 at the same
-stiffness, a Lame gap of 0.13 kPa where the stiff patch has none; the paper: no significant change of p against
+contraction beside it. Their section reads the ring mean of gamma of the window EP (docs/benchmarks/section_input.md);
+the rows `,u-mean` read gamma of its cross-section mean of u_s, the rule before, which left the wall past the
+mechanics' window 14 % off in gamma on non_cellularized's wake. `conductivity` at 60 s, on that earlier rule
+(`conductivity,t60,u-mean`; not rerun on the new one): Lame peak ratio 1.056 against the stiff patch's 1.184 at the
+same stiffness, a Lame gap of 0.13 kPa where the stiff patch has none; the paper: no significant change of p against
 the stiff patch, and a p_i gap more pronounced than the stiff patch's "because the contraction of the tissue
 surrounding the patch is delayed" (Fig. 11): the gap agrees, the p comparison is not the same reading (the paper's
 p is the mechanics' hydrostatic pressure over the patch).

@@ -6,12 +6,13 @@ ring mean of gamma (colontwin.mechanics.activation.ActivationMean, now), measure
 
 *The wall* (`wall`): a tube activated on part of its circumference, uniform in z: u_s = 0.7 + 0.3 cos(theta)
 ('cos') or 1 on the patch's half and 0 on the other ('half', a tanh step of width 0.1 rad). `healthy_window`'s
-mechanics (the section and the half window around the inactive patch, SectionWindow), the window at three levels;
-the section is fed each rule's value and the window the 3-D field; four continuation steps in the potential. The 3-D
-answer is the window's ring mean at its middle (z = 25 cm, 5.5 cm from its ends), the section's is at z = 12 cm
-(the same u_s: the tube is uniform in z). Shown: the section's inward displacement of the inner wall over the
-window's, and the same for the Lame reading (the hoop stress), whose value at the window's middle still depends on
-the window's ends (the 'moved by the ends' column: the window's own reading between the two section inputs).
+mechanics (the section and the half window around the inactive patch, SectionWindow) with a window 10 cm past the
+patch on each side (26 cm, [12, 38] cm: its middle is 13 cm from the ends it takes from the section), at three
+levels; the section is fed each rule's value and the window the 3-D field; four continuation steps in the potential.
+The 3-D answer is the window's ring mean at the sensor nearest its middle (z = 24.3 cm), the section's is at z = 4.9
+cm (the same u_s: the tube is uniform in z). Shown: the section's inward displacement of the inner wall over the
+window's, and the same for the Lame reading (the hoop stress); 'moved by the ends': how much the window's own
+readings move between the two section inputs at its ends (what is left of the ends in the 3-D answer).
 
 *The wake* (`wake`): 30 s of `non_cellularized`'s window EP (the scene's mesh, dt and cached 550 s warm-up) at
 H = 0.1 s: at the section's stations distal of the mechanics' window, gamma of the cross-section mean of u_s (what the
@@ -34,6 +35,7 @@ HERE = Path(__file__).resolve().parent
 OUT = HERE / "section_input_outputs"
 #: the window's levels: (layers, cm along z, aspect); the last is the patch scenes' default
 LEVELS = ((2, 0.5, 2.0), (4, 0.25, 4.0), (6, 0.125, 8.0))
+MARGIN = 10.0  # cm: the window past the patch on each side (the twin's 2.5 cm window's middle still moves with its ends)
 CASES = {"cos": lambda th: 0.7 + 0.3 * np.cos(th), "half": lambda th: 0.5 * (1 + np.tanh(np.cos(th) / 0.1))}
 RULES = ("u_s", "gamma")  # gamma of the ring mean of u_s; the ring mean of gamma
 
@@ -50,11 +52,11 @@ def wall() -> list[dict]:
     params, patch = scene.mechanics_params(), scene.patch_spec()
     rows = []
     for n_r, h, aspect in LEVELS:
-        sw = SectionWindow(params, patch, window=window_bounds(patch, 2.5, 50.0), sensor_z=sensor_z(50.0), n_r=n_r,
+        sw = SectionWindow(params, patch, window=window_bounds(patch, MARGIN, 50.0), sensor_z=sensor_z(50.0), n_r=n_r,
                            mesh_size=h, aspect=aspect, mirror=True)
         try:
             theta = np.arctan2(sw.x_window[:, 1], sw.x_window[:, 0])
-            i_mid, i_far = (int(np.argmin(np.abs(sw.sensor_z - z))) for z in (25.0, 12.0))
+            i_mid, i_far = (int(np.argmin(np.abs(sw.sensor_z - z))) for z in (25.0, 5.0))
             rest = sw.get_state()
             for case, f in CASES.items():
                 ring = f(2.0 * np.pi * np.arange(720) / 720)[None, :]
@@ -122,16 +124,17 @@ def report() -> None:
     res = json.loads((OUT / "results.json").read_text())
     rows = ["| window (layers, cm along z, aspect) | u_s | section's value, gamma of the ring mean of u_s -> ring mean "
             "of gamma | inward displacement, section over window (before -> now) | Lame reading, section over window "
-            "(before -> now) | window's Lame reading moved by the ends |", "|---|---|---|---|---|---|"]
+            "(before -> now) | window's readings moved by the ends (displacement, Lame) |", "|---|---|---|---|---|---|"]
     def ratio(r, rule, k):
         w, s = r[rule][f"{k}_window"], r[rule][f"{k}_section"]
         return (2.5 - s) / (2.5 - w) if k == "r" else (s / w if w else float("nan"))
 
     for r in res.get("wall", []):
-        moved = abs(r["gamma"]["p_window"] / r["u_s"]["p_window"] - 1.0)
+        moved = (abs((2.5 - r["gamma"]["r_window"]) / (2.5 - r["u_s"]["r_window"]) - 1.0),
+                 abs(r["gamma"]["p_window"] / r["u_s"]["p_window"] - 1.0))
         rows.append(f"| {r['layers']}, {r['h']:g}, {r['aspect']:g} | {r['case']} | {r['u_s']['u_section']:.4f} -> "
                     f"{r['gamma']['u_section']:.4f} | {ratio(r, 'u_s', 'r'):.3f} -> {ratio(r, 'gamma', 'r'):.3f} | "
-                    f"{ratio(r, 'u_s', 'p'):.3f} -> {ratio(r, 'gamma', 'p'):.3f} | {moved:.1%} |")
+                    f"{ratio(r, 'u_s', 'p'):.3f} -> {ratio(r, 'gamma', 'p'):.3f} | {moved[0]:.1%}, {moved[1]:.1%} |")
     w = res.get("wake")
     wake = "" if w is None else (
         f"*The wake* ({w['t_record']:g} s of non_cellularized's window EP at dt = {w['dt']:g} s, sampled every "
@@ -154,12 +157,26 @@ Generated by `benchmarks/section_input.py` ({machine()}). {chr(10).join(doc[0].s
 
 Reading: where the wave depends on the angle, gamma's threshold makes gamma of the ring mean a different input from
 the ring mean of gamma at leading order (a ring half at rest and half active has its mean u_s at V_th, no
-activation). The section reading the ring mean of gamma moves its inner wall within about 2.5 % of the 3-D wall's
-ring mean, on every window level; reading gamma of the ring mean it is 31 % off or does not move. Where the wave
-does not depend on the angle the two rules agree. The Lame reading's comparison is not clean here (the 11 cm
-window's middle still moves with its ends); it is closer with the new rule in both cases.
+activation). Reading the ring mean of gamma, the section's inner wall moves within {_span(res, 'r')} of the 3-D wall's
+ring mean and its Lame reading is within {_span(res, 'p', 'cos')} ('cos') and {_span(res, 'p', 'half')} ('half') of
+the 3-D one; reading gamma of the ring mean it is {_span(res, 'r', 'cos', 'u_s')} off in displacement and
+{_span(res, 'p', 'cos', 'u_s')} in Lame ('cos') or does not move ('half'). What is left is the coupling of the
+wall's modes in the angle at finite strain: largest for the step in the angle. Where the wave does not depend on the
+angle the two rules agree.
 """
     write_part("section_input", text)
+
+
+def _span(res: dict, k: str, case: str | None = None, rule: str = "gamma") -> str:
+    """The range over the levels (and the cases) of |section / window - 1| of reading ``k`` ('r' or 'p') with the
+    section on ``rule``."""
+    off = []
+    for r in res.get("wall", []):
+        if case in (None, r["case"]):
+            g = r[rule]
+            w, s = g[f"{k}_window"], g[f"{k}_section"]
+            off.append(abs(((2.5 - s) / (2.5 - w) if k == "r" else s / w) - 1.0))
+    return f"{min(off):.1%}-{max(off):.1%}" if off else "-"
 
 
 def main() -> int:

@@ -44,13 +44,15 @@ def test_activation_mean_is_the_ring_mean_of_gamma():
 
 @pytest.fixture(scope="module")
 def window():
+    """healthy_window's mechanics with a window 10 cm past the patch on each side (26 cm: its middle is 13 cm from
+    the ends it takes from the section), coarse (2 layers, 0.5 cm, aspect 2)."""
     from colontwin import scenes
     from colontwin.manometry import sensor_z
     from colontwin.mechanics.window import SectionWindow, window_bounds
 
     scene = scenes.load("healthy_window")
     patch = scene.patch_spec()
-    sw = SectionWindow(scene.mechanics_params(), patch, window=window_bounds(patch, 2.5, 50.0),
+    sw = SectionWindow(scene.mechanics_params(), patch, window=window_bounds(patch, 10.0, 50.0),
                        sensor_z=sensor_z(50.0), n_r=2, mesh_size=0.5, aspect=2.0, mirror=True)
     yield sw, scene.mechanics_params()
     sw.close()
@@ -59,23 +61,26 @@ def window():
 @pytest.mark.parametrize("case", ["cos", "half"])
 def test_the_section_reading_the_ring_mean_of_gamma_moves_as_the_3d_wall(window, case):
     """u_s = 0.7 + 0.3 cos(theta) ('cos') or 1 on the patch's half and 0 on the other ('half'), uniform in z: the ring
-    mean of the inner wall's inward displacement at the window's middle (3-D) against the section's far from the
-    window. Measured, ring mean of gamma: 2.4 % (cos) and 1.6 % (half) off on this window (2 layers, 0.5 cm), 2.5 %
-    and 2.4 % on 4 layers and 0.25 cm, 2.5 % and 2.2 % on the patch scenes' 6 layers, 0.125 cm; gamma of the ring mean
-    of u_s: 31 % off (cos), no activation at all (half). The window's middle displacement hardly depends on its ends
-    (0.2 % between the two section inputs); its Lame reading does (40 % in 'half'), so that is not compared here."""
+    means of the inner wall's inward displacement and of the Lame reading at the window's middle (3-D) against the
+    section's far from the window. Measured on this window, reading the ring mean of gamma: displacement 3.6 % (cos)
+    and 3.8 % (half) off, Lame 0.1 % (cos; 'half', a step in the angle: 14 %); reading gamma of the ring mean of u_s:
+    displacement 30 % and Lame 67 % off (cos), no activation at all (half). Other levels:
+    docs/benchmarks/section_input.md."""
     sw, params = window
     f = {"cos": lambda th: 0.7 + 0.3 * np.cos(th), "half": lambda th: 0.5 * (1 + np.tanh(np.cos(th) / 0.1))}[case]
     u_window = f(np.arctan2(sw.x_window[:, 1], sw.x_window[:, 0]))
     ring = f(2.0 * np.pi * np.arange(720) / 720)[None, :]
     means = {"gamma": ActivationMean(params)(ring, np.full(720, 1 / 720))[0], "u_s": ring.mean()}
-    i_mid, i_far = (int(np.argmin(np.abs(sw.sensor_z - z))) for z in (25.0, 12.0))
-    state, off = sw.get_state(), {}
+    i_mid, i_far = (int(np.argmin(np.abs(sw.sensor_z - z))) for z in (25.0, 5.0))
+    state, off, lame = sw.get_state(), {}, {}
     for name, u_section in means.items():
         for s in (0.25, 0.5, 0.75, 1.0):  # continuation in the potential
             sw.solve_values(np.full(sw.z_section.size, s * u_section), s * u_window)
-        r = sw.measure()["r_inner"]
+        m = sw.measure()
+        r, p = m["r_inner"], m["p_sensor"]
         off[name] = abs((sw.r_inner - r[i_far]) / (sw.r_inner - r[i_mid]) - 1.0)
+        lame[name] = abs(p[i_far] / p[i_mid] - 1.0)
         sw.set_state(state)
-    assert off["gamma"] < 0.05
-    assert off["u_s"] > 0.2
+    assert off["gamma"] < 0.05 and off["u_s"] > 0.2
+    if case == "cos":
+        assert lame["gamma"] < 0.05 and lame["u_s"] > 0.5
