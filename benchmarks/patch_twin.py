@@ -178,6 +178,12 @@ same stiffness, a Lame gap of 0.13 kPa where the stiff patch has none; the paper
 the stiff patch, and a p_i gap more pronounced than the stiff patch's "because the contraction of the tissue
 surrounding the patch is delayed" (Fig. 11): the gap agrees, the p comparison is not the same reading (the paper's
 p is the mechanics' hydrostatic pressure over the patch).
+`combined` (non_cellularized's EP and the patch's contractility halved) at 60 s is non_cellularized's map with a
+local change: its Lame map is 5.3 % off non_cellularized's near the patch (its patch-effect map 10 %), 0.0 % distally
+and proximally, and the catheter map 0.9 %; Lame peak ratio 0.949 against 0.952, the inner wall's largest inward
+displacement near the patch 0.537 against 0.544 cm. The non-cellularized patch barely activates (its inner layer
+peaks at u_s = 0.27, below V_th = 0.5), so halving its contractility has little to act on; the paper shows the two
+effects "together" (Fig. NonDiffReactContracdis), and ours is dominated by the EP's.
 The Lame reading over the patch is where a stiff patch shows (its wall carries more of the hoop load); the
 catheter reads the lumen's pressure, set by the ring-mean inner radius, which a patch covering a third of the
 circumference barely changes. The paper's figures show the mechanics' hydrostatic pressure p over the patch (~5 ->

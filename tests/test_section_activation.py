@@ -74,7 +74,7 @@ def test_the_section_reading_the_ring_mean_of_gamma_moves_as_the_3d_wall(window,
     i_mid, i_far = (int(np.argmin(np.abs(sw.sensor_z - z))) for z in (25.0, 5.0))
     state, off, lame = sw.get_state(), {}, {}
     for name, u_section in means.items():
-        for s in (0.25, 0.5, 0.75, 1.0):  # continuation in the potential
+        for s in (0.5, 1.0):  # continuation in the potential
             sw.solve_values(np.full(sw.z_section.size, s * u_section), s * u_window)
         m = sw.measure()
         r, p = m["r_inner"], m["p_sensor"]

@@ -181,7 +181,7 @@ def test_a_window_ep_run_states_the_window_ep_front():
 #: non_cellularized on the window EP's coarsest mesh (0.5 cm, 2 layers) and the mechanics' COARSE window, 16 s of warm-up,
 #: 4 steps of 0.1 s (the FMI path is that of every level)
 WINDOW_EP_SMALL = {"ep": {"window_mesh_size": 0.5, "window_layers": 2, "dt": 0.1, "axial_cells": 200},
-                   "mechanics": COARSE, "run": {"warmup": 16.0, "t_end": 0.4, "H": 0.1}}
+                   "mechanics": {**COARSE, "section_cells": 2}, "run": {"warmup": 16.0, "t_end": 0.4, "H": 0.1}}
 
 
 def test_fmi_master_equals_the_inprocess_loop_with_the_window_ep(tmp_path):
