@@ -156,6 +156,13 @@ def test_sample_u_s_ring_mean_and_theta0():
         assert np.allclose(ring, 0.2 + 0.3 * nodes[:, 1], atol=1e-12)
         th0 = SectionSampler(V, nodes, "theta0")(f.x.array)
         assert np.allclose(th0, 0.3 + 0.3 * nodes[:, 1], atol=1e-12)
+        # the ring's samples one by one (what SectionInput's reduce, e.g. ActivationMean, reads): their mean is the ring
+        # mean, and at theta = 2 pi k / 32 they are a + b cos(theta)
+        rings = SectionSampler(V, nodes, "ring")
+        samples = rings.samples(f.x.array)
+        assert samples.shape == (len(nodes), 32) and np.allclose(samples @ rings.weights, ring, atol=1e-12)
+        theta = 2.0 * np.pi * np.arange(32) / 32
+        assert np.allclose(samples, (0.2 + 0.3 * nodes[:, 1])[:, None] + 0.1 * np.cos(theta), atol=1e-12)
     with pytest.raises(ValueError, match="mode"):
         SectionSampler(V, nodes, "mean")
 
