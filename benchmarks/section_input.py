@@ -36,7 +36,8 @@ OUT = HERE / "section_input_outputs"
 #: the window's levels: (layers, cm along z, aspect); the last is the patch scenes' default
 LEVELS = ((2, 0.5, 2.0), (4, 0.25, 4.0), (6, 0.125, 8.0))
 MARGIN = 10.0  # cm: the window past the patch on each side (the twin's 2.5 cm window's middle still moves with its ends)
-CASES = {"cos": lambda th: 0.7 + 0.3 * np.cos(th), "half": lambda th: 0.5 * (1 + np.tanh(np.cos(th) / 0.1))}
+CASES = {"cos": lambda th: 0.7 + 0.3 * np.cos(th), "half": lambda th: 0.5 * (1 + np.tanh(np.cos(th) / 0.1)),
+         "uniform": lambda th: np.full_like(th, 0.6362)}  # the control: the discretisation's floor (both rules agree)
 RULES = ("u_s", "gamma")  # gamma of the ring mean of u_s; the ring mean of gamma
 
 
@@ -172,7 +173,7 @@ def _span(res: dict, k: str, case: str | None = None, rule: str = "gamma") -> st
     section on ``rule``."""
     off = []
     for r in res.get("wall", []):
-        if case in (None, r["case"]):
+        if r["case"] == case or (case is None and r["case"] != "uniform"):  # the control is not a case of the rule
             g = r[rule]
             w, s = g[f"{k}_window"], g[f"{k}_section"]
             off.append(abs(((2.5 - s) / (2.5 - w) if k == "r" else s / w) - 1.0))
