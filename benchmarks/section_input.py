@@ -18,7 +18,8 @@ readings move between the two section inputs at its ends (what is left of the en
 H = 0.1 s: at the section's stations distal of the mechanics' window, gamma of the cross-section mean of u_s (what the
 section read before) against the cross-section mean of gamma (rel L2 over the stations and the record), by zone.
 
-Outputs: benchmarks/section_input_outputs/results.json; the doc part docs/benchmarks/section_input.md.
+Outputs: benchmarks/section_input_outputs/results.json; the doc part docs/benchmarks/section_input.md; the rule's
+error as a window-EP run states it, src/colontwin/coupling/section_rule.json.
 """
 
 from __future__ import annotations
@@ -41,7 +42,8 @@ CASES = {"cos": lambda th: 0.7 + 0.3 * np.cos(th), "half": lambda th: 0.5 * (1 +
 RULES = ("u_s", "gamma")  # gamma of the ring mean of u_s; the ring mean of gamma
 
 
-def wall() -> list[dict]:
+def wall(cases: tuple[str, ...] = tuple(CASES)) -> list[dict]:
+    """The wall's rows of ``cases`` at each level."""
     import dolfinx_solver  # noqa: F401
 
     from colontwin import scenes
@@ -59,7 +61,7 @@ def wall() -> list[dict]:
             theta = np.arctan2(sw.x_window[:, 1], sw.x_window[:, 0])
             i_mid, i_far = (int(np.argmin(np.abs(sw.sensor_z - z))) for z in (25.0, 5.0))
             rest = sw.get_state()
-            for case, f in CASES.items():
+            for case, f in ((c, CASES[c]) for c in cases):
                 ring = f(2.0 * np.pi * np.arange(720) / 720)[None, :]
                 value = {"u_s": float(ring.mean()),
                          "gamma": float(ActivationMean(params)(ring, np.full(720, 1 / 720))[0])}
@@ -96,12 +98,11 @@ def wake(t_record: float = 30.0, H: float = 0.1) -> dict:
     m = scene.mechanics
     try:
         ep = comp.ep
-        ep.section_values("u_s")  # builds its CrossSectionMean
-        mean = ep._mean
+        mean = ep.cross_section_mean
         rec = []
         while ep.t < plan.warmup + t_record - 1e-9:
             ep.advance(ep.t + H)
-            s = mean._sample(ep.window.u_s)
+            s = mean.samples(ep.window.u_s)
             u = np.einsum("zij,ij->z", s, mean.weights)
             g = np.einsum("zij,ij->z", gamma(s, m.beta1, m.beta2, m.V_th), mean.weights)
             rec.append((gamma(u, m.beta1, m.beta2, m.V_th), g))
@@ -163,32 +164,59 @@ ring mean and its Lame reading is within {_span(res, 'p', 'cos')} ('cos') and {_
 the 3-D one; reading gamma of the ring mean it is {_span(res, 'r', 'cos', 'u_s')} off in displacement and
 {_span(res, 'p', 'cos', 'u_s')} in Lame ('cos') or does not move ('half'). What is left is the coupling of the
 wall's modes in the angle at finite strain: largest for the step in the angle. Where the wave does not depend on the
-angle the two rules agree.
+angle the two rules agree: the control ('uniform') puts the discretisation's floor at {_span(res, 'r', 'uniform', digits=2)}
+(displacement) and {_span(res, 'p', 'uniform')} (Lame), below the rule's error at every level.
 """
     write_part("section_input", text)
+    store(res)
 
 
-def _span(res: dict, k: str, case: str | None = None, rule: str = "gamma") -> str:
-    """The range over the levels (and the cases) of |section / window - 1| of reading ``k`` ('r' or 'p') with the
-    section on ``rule``."""
+def _range(res: dict, k: str, case: str | None = None, rule: str = "gamma") -> list[float]:
+    """[min, max] over the levels (and the cases but the control) of |section / window - 1| of reading ``k`` ('r'
+    or 'p') with the section on ``rule``; [] without rows."""
     off = []
     for r in res.get("wall", []):
         if r["case"] == case or (case is None and r["case"] != "uniform"):  # the control is not a case of the rule
             g = r[rule]
             w, s = g[f"{k}_window"], g[f"{k}_section"]
             off.append(abs(((2.5 - s) / (2.5 - w) if k == "r" else s / w) - 1.0))
-    return f"{min(off):.1%}-{max(off):.1%}" if off else "-"
+    return [min(off), max(off)] if off else []
+
+
+def _span(res: dict, k: str, case: str | None = None, rule: str = "gamma", digits: int = 1) -> str:
+    off = _range(res, k, case, rule)
+    return f"{off[0]:.{digits}%}-{off[1]:.{digits}%}" if off else "-"
+
+
+def store(res: dict) -> dict:
+    """The rule's measured error as a run states it (colontwin.coupling.expected.SECTION_RULE): written next to
+    the expected-error module."""
+    from colontwin.coupling.expected import SECTION_RULE
+
+    table = {"source": "benchmarks/section_input.py (docs/benchmarks/section_input.md)",
+             "covers": ("the (r, z) section's inward displacement of the inner wall and its Lame reading against the "
+                        "ring mean of a 26 cm 3-D window, for u_s uniform in z and varying in the angle "
+                        f"('cos': 0.7 + 0.3 cos(theta); 'half': a step, half the ring active), window levels "
+                        f"{', '.join(str(lv[0]) for lv in LEVELS)} layers; relative, |section / window - 1|"),
+             "displacement_rel": _range(res, "r"), "lame_rel": {c: _range(res, "p", c) for c in ("cos", "half")},
+             "floor": {"displacement_rel": _range(res, "r", "uniform"), "lame_rel": _range(res, "p", "uniform")},
+             "before": {"displacement_rel": _range(res, "r", "cos", "u_s"), "lame_rel": _range(res, "p", "cos", "u_s")}}
+    SECTION_RULE.write_text(json.dumps(table, indent=1) + "\n")
+    return table
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", choices=("wall", "wake", "report"))
+    ap.add_argument("--cases", nargs="+", choices=tuple(CASES), default=tuple(CASES),
+                    help="the wall's cases to (re)run; the stored rows of the others are kept")
     args = ap.parse_args()
     OUT.mkdir(exist_ok=True)
     path = OUT / "results.json"
     res = json.loads(path.read_text()) if path.exists() else {}
     if args.only in (None, "wall"):
-        res["wall"] = wall()
+        rows = [r for r in res.get("wall", []) if r["case"] not in args.cases] + wall(tuple(args.cases))
+        res["wall"] = sorted(rows, key=lambda r: ([lv[0] for lv in LEVELS].index(r["layers"]), list(CASES).index(r["case"])))
         path.write_text(json.dumps(res, indent=1))
     if args.only in (None, "wake"):
         res["wake"] = wake()

@@ -157,10 +157,11 @@ def test_a_window_run_states_the_patch_front_error():
 
 
 def test_a_window_ep_run_states_the_window_ep_front():
-    """non_cellularized (the window EP) states the window EP front's row at its EP mesh, besides the mechanics'."""
+    """non_cellularized (the window EP) states the window EP front's row at its EP mesh and the section rule's
+    measured error, besides the mechanics'."""
     import json
 
-    from colontwin.coupling.expected import EP_WINDOW_FRONT, expected_error
+    from colontwin.coupling.expected import EP_WINDOW_FRONT, SECTION_RULE, expected_error
 
     plan = scenes.resolve_plan(scenes.load("non_cellularized"), "quick")
     assert plan.configuration["ep_window_mesh_size"] == 0.125 and plan.configuration["ep_window_layers"] == 4
@@ -174,8 +175,13 @@ def test_a_window_ep_run_states_the_window_ep_front():
     assert expected_error({**plan.configuration, "ep_window_distal": 5.0}, "non_cellularized")["ep_window"]["level"] is None
     other = expected_error({**plan.configuration, "ep_window_layers": 3}, "non_cellularized")["ep_window"]
     assert other["level"] is None and "not measured" in other["note"]
-    assert "ep_window" not in expected_error(scenes.resolve_plan(scenes.load("stiff_patch"), "quick").configuration,
-                                             "stiff_patch")
+    stiff = expected_error(scenes.resolve_plan(scenes.load("stiff_patch"), "quick").configuration, "stiff_patch")
+    assert "ep_window" not in stiff and "section_rule" not in stiff  # the axial EP: no wave varying in the angle
+    rule = expected_error(plan.configuration, "non_cellularized")["section_rule"]
+    assert rule == json.loads(SECTION_RULE.read_text()) and "3-D window" in rule["covers"]
+    # the stored measurement: the floor (a uniform u_s) below the rule's error, below the earlier rule's
+    assert rule["floor"]["displacement_rel"][1] < rule["displacement_rel"][0] < rule["displacement_rel"][1] < 0.05
+    assert rule["before"]["displacement_rel"][0] > 5 * rule["displacement_rel"][1]
 
 
 #: non_cellularized on the window EP's coarsest mesh (0.5 cm, 2 layers) and the mechanics' COARSE window, 16 s of warm-up,

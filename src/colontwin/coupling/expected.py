@@ -45,6 +45,20 @@ WINDOW_FRONT = Path(__file__).with_name("window_front.json")
 EP_WINDOW_FRONT = Path(__file__).with_name("ep_window_front.json")
 
 
+#: What the section reads of a u_s that varies around the tube (the ring mean of gamma), measured by
+#: ``benchmarks/section_input.py``: the section against a long 3-D window's ring mean on an idealised activated tube.
+SECTION_RULE = Path(__file__).with_name("section_rule.json")
+
+
+def section_rule_expected_error(path: Path = SECTION_RULE) -> dict[str, Any]:
+    """The section rule's measured error (``displacement_rel``: [min, max] of the inner wall's inward displacement,
+    ``lame_rel``: the Lame reading's by case, ``floor``: the control of a uniform u_s, the discretisation's), for a
+    run whose section reads a 3-D EP (the window EP's wake)."""
+    if not path.exists():
+        return {"note": "not measured (benchmarks/section_input.py writes it)"}
+    return json.loads(path.read_text())
+
+
 def ep_window_expected_error(config: Mapping[str, Any], path: Path = EP_WINDOW_FRONT) -> dict[str, Any]:
     """The window EP front's row at ``config``'s ``ep_window_mesh_size``, ``ep_window_layers`` and
     ``ep_window_distal`` (a row whose window reaches the tube's end matches every run reaching at least as far; the
@@ -71,8 +85,9 @@ def window_expected_error(config: Mapping[str, Any], scene: str, path: Path = WI
     against the scene's patch reference), and ``healthy``: the healthy twin at those parameters against the
     converged section. ``variant`` None where the front has no such row (``note`` says so)."""
     out = _window_front_error(config, scene, path)
-    if "ep_window_mesh_size" in config:  # the window EP's own front
+    if "ep_window_mesh_size" in config:  # the window EP's own front, and what the section reads of its wake
         out["ep_window"] = ep_window_expected_error(config)
+        out["section_rule"] = section_rule_expected_error()
     return out
 
 

@@ -104,7 +104,7 @@ class CrossSectionMean:
     mid-wall (over the half angle [a, a + pi] of a half tube from ``half_from`` = a (rad): the mean of the
     mirror-symmetric field; spectrally accurate for a smooth periodic one), and ``n_radial`` Gauss-Legendre points
     in the radius weighted by r (the wall's area element r dr dtheta) between ``r_i`` and ``r_o`` (cm).
-    ``mean(f)`` -> (len(z),)."""
+    ``mean(f)`` -> (len(z),); ``samples(f)`` -> (len(z), angles, radii), the points the mean weighs by ``weights``."""
 
     def __init__(self, V, z: np.ndarray, z_a: float, r_i: float, r_o: float, *, spacing: float,
                  half_from: float | None = None, n_radial: int = 6):
@@ -122,8 +122,11 @@ class CrossSectionMean:
         pts[..., 2] = self.z[:, None, None] - float(z_a)
         self._sample = PointSampler(V, pts)
 
+    def samples(self, f) -> np.ndarray:
+        return np.asarray(self._sample(f))
+
     def __call__(self, f) -> np.ndarray:
-        return np.einsum("zij,ij->z", self._sample(f), self.weights)
+        return np.einsum("zij,ij->z", self.samples(f), self.weights)
 
 
 class WindowEP:
@@ -284,6 +287,14 @@ class WindowEP:
         and in the window's ``interior`` the window's cross-section mean at the node's z (:class:`CrossSectionMean`
         at stations ``mesh_size`` / 2 apart, linear in between), so the section sees the ring mean of the patch's
         wake where the window EP has one."""
+        mean = self.cross_section_mean
+        vals = self.axial_values(name).copy()
+        vals[self._mean_nodes] = np.interp(self.z_axial[self._mean_nodes], mean.z, mean(getattr(self.window, name)))
+        return vals
+
+    @property
+    def cross_section_mean(self) -> CrossSectionMean:
+        """The :class:`CrossSectionMean` :meth:`section_values` takes over the window's ``interior`` (built once)."""
         if self._mean is None:
             g = self.geometry
             lo, hi = self.interior
@@ -291,10 +302,7 @@ class WindowEP:
             self._mean = CrossSectionMean(self.window.V, z, self.z_a, g.inner_radius, g.inner_radius + g.wall_thickness,
                                           spacing=g.mesh_size, half_from=half_from(g, self._patch))
             self._mean_nodes = np.flatnonzero((self.z_axial >= lo) & (self.z_axial <= hi))
-        vals = self.axial_values(name).copy()
-        vals[self._mean_nodes] = np.interp(self.z_axial[self._mean_nodes], self._mean.z,
-                                           self._mean(getattr(self.window, name)))
-        return vals
+        return self._mean
 
     def u_s_axial(self, z: np.ndarray) -> np.ndarray:
         """The axial EP's u_s at the tube coordinates ``z`` (cm) (the healthy wave; the section reads
