@@ -16,3 +16,17 @@ def quick_healthy_3d_direct(tmp_path_factory):
 
     out = tmp_path_factory.mktemp("quick_healthy_3d") / "direct"
     return out, run_scene(scenes.load("healthy_3d", QUICK_HEALTHY_3D), out, driver="direct", progress=False)
+
+
+@pytest.fixture(scope="session")
+def healthy_3d_fmus(tmp_path_factory):
+    """healthy_3d's FMUs on quick (ColonEP, ColonMechanics, ColonLumen; the mechanics' element, the run's window
+    and the ranks are parameters, so every healthy_3d variant of the tests runs on them), built once. Read them, do
+    not write them."""
+    from colontwin import scenes
+    from colontwin.paths import repo_fmus_dir
+    from colontwin.twin.specs import ensure_fmus
+
+    scene = scenes.load("healthy_3d")
+    return ensure_fmus(scenes.resolve_plan(scene, "quick"), scene, tmp_path_factory.mktemp("healthy_3d_fmus"),
+                       repo_fmus_dir())

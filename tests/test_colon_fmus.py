@@ -42,13 +42,8 @@ def _scene(model: str = "full", **run):
 
 
 @pytest.fixture(scope="module")
-def fmus(tmp_path_factory) -> dict[str, Path]:
-    from colontwin.paths import repo_fmus_dir
-    from colontwin.twin.specs import ensure_fmus
-
-    scene = scenes.load("healthy_3d")
-    return ensure_fmus(scenes.resolve_plan(scene, "quick"), scene, tmp_path_factory.mktemp("colon_fmus"),
-                       repo_fmus_dir())
+def fmus(healthy_3d_fmus) -> dict[str, Path]:
+    return healthy_3d_fmus  # conftest.py: built once a session
 
 
 @pytest.fixture(scope="module")

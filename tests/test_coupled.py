@@ -16,12 +16,8 @@ OVERRIDES = QUICK_HEALTHY_3D  # the shared in-process run (conftest.py) is this 
 
 
 @pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    from colontwin.paths import repo_fmus_dir
-    from colontwin.twin.specs import ensure_fmus
-
-    scene = scenes.load("healthy_3d")
-    return ensure_fmus(scenes.resolve_plan(scene, "quick"), scene, tmp_path_factory.mktemp("fmus"), repo_fmus_dir())
+def fmus(healthy_3d_fmus):
+    return healthy_3d_fmus  # conftest.py: built once a session
 
 
 def _read(path):

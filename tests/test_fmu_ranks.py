@@ -237,14 +237,8 @@ STEPS = 3
 
 
 @pytest.fixture(scope="module")
-def mech_fmu(tmp_path_factory) -> Path:
-    from colontwin import scenes
-    from colontwin.paths import repo_fmus_dir
-    from colontwin.twin.specs import ensure_fmus
-
-    scene = scenes.load("healthy_3d")
-    return ensure_fmus(scenes.resolve_plan(scene, "quick"), scene, tmp_path_factory.mktemp("colon_fmus"),
-                       repo_fmus_dir())["ColonMechanics"]
+def mech_fmu(healthy_3d_fmus) -> Path:
+    return healthy_3d_fmus["ColonMechanics"]  # conftest.py: built once a session
 
 
 @pytest.fixture(scope="module")
@@ -309,28 +303,28 @@ def test_ep_fmu_with_ranks_matches_serial_under_fmpy(mech_fmu, band, tmp_path):
     assert np.abs(runs["ranks2"]["redo_u_s"] - runs["ranks2"]["first_u_s"]).max() < 1e-12
 
 
-def test_scene_key_fmu_ranks_runs_the_twin_fmus_on_worker_groups(tmp_path):
+def test_scene_key_fmu_ranks_runs_the_twin_fmus_on_worker_groups(tmp_path, healthy_3d_fmus, quick_healthy_3d_direct):
     """``[run] fmu_ranks = 2``: the FMI master sets ColonEP's and ColonMechanics' ``ranks``; the run writes what the
-    serial in-process loop writes (to the solver tolerance); the in-process driver refuses the key."""
+    serial in-process loop writes (to the solver tolerance; the loop's run is conftest's QUICK_HEALTHY_3D); the
+    in-process driver refuses the key."""
     import json
+
+    from conftest import QUICK_HEALTHY_3D
 
     from colontwin import scenes
     from colontwin.coupling import run_scene
-    from colontwin.paths import repo_fmus_dir
-    from colontwin.twin.specs import ensure_fmus, parameter_values
+    from colontwin.twin.specs import parameter_values
 
-    overrides = {"run": {"t_end": 0.8, "H": 0.4, "warmup": 16.0}, "mechanics": {"element": "P1P1"}}
-    scene = scenes.load("healthy_3d", {**overrides, "run": {**overrides["run"], "fmu_ranks": 2}})
+    scene = scenes.load("healthy_3d", {**QUICK_HEALTHY_3D, "run": {**QUICK_HEALTHY_3D["run"], "fmu_ranks": 2}})
     plan = scenes.resolve_plan(scene, "quick")
     values = parameter_values(plan)
     assert values["ColonEP"]["ranks"] == values["ColonMechanics"]["ranks"] == 2 and "ranks" not in values["ColonLumen"]
     assert "ranks" not in parameter_values(scenes.resolve_plan(scenes.load("healthy_3d")))["ColonMechanics"]  # 1: the FMUs' default
-    fmus = ensure_fmus(plan, scene, tmp_path / "fmus", repo_fmus_dir())
-    s_m = run_scene(scene, tmp_path / "master", "quick", fmus=fmus, progress=False)
-    s_d = run_scene(scenes.load("healthy_3d", overrides), tmp_path / "direct", "quick", driver="direct", progress=False)
+    s_m = run_scene(scene, tmp_path / "master", "quick", fmus=healthy_3d_fmus, progress=False)
+    direct, s_d = quick_healthy_3d_direct
     assert s_m["status"] == s_d["status"] == "completed"
-    m, d = (np.loadtxt(tmp_path / k / "hrm_lame.csv", delimiter=",", skiprows=1, ndmin=2) for k in ("master", "direct"))
-    assert m.shape == d.shape == (2, 37) and np.abs(m - d).max() <= 1e-6 * max(1.0, np.abs(d).max())
+    m, d = (np.loadtxt(k / "hrm_lame.csv", delimiter=",", skiprows=1, ndmin=2) for k in (tmp_path / "master", direct))
+    assert m.shape == d.shape == (3, 37) and np.abs(m - d).max() <= 1e-6 * max(1.0, np.abs(d).max())
     assert json.loads((tmp_path / "master" / "summary.json").read_text())["status"] == "completed"
     with pytest.raises(ValueError, match="fmu_ranks"):
         run_scene(scene, tmp_path / "bad", "quick", driver="direct", progress=False)
