@@ -167,17 +167,32 @@ each pair side by side; the first rows 20 s.
 
 **Reading the table.** The four patches stiff_patch ... soft_patch_r2 are mechanical (cellularized): the EP and its
 conduction velocity are the healthy one's (the axial EP); the Lame events' velocity moves only because the patch
-reshapes the map near it. The EP patches (`conductivity`: D^p = 0.1 D; `non_cellularized`) run on the window EP to
-the tube's distal end: the patch delays the wave over it and in its wake (docs/benchmarks/ep_window.md), which
-changes the Lame map along the whole distal tube (below), and their Lame gap near the patch is the delayed
-contraction beside it. Their section reads the ring mean of gamma of the window EP (docs/benchmarks/section_input.md);
-the rows `,u-mean` read gamma of its cross-section mean of u_s, the rule before, which left the wall past the
-mechanics' window 14 % off in gamma on non_cellularized's wake. `conductivity` at 60 s, on that earlier rule
-(`conductivity,t60,u-mean`; not rerun on the new one): Lame peak ratio 1.056 against the stiff patch's 1.184 at the
-same stiffness, a Lame gap of 0.13 kPa where the stiff patch has none; the paper: no significant change of p against
-the stiff patch, and a p_i gap more pronounced than the stiff patch's "because the contraction of the tissue
-surrounding the patch is delayed" (Fig. 11): the gap agrees, the p comparison is not the same reading (the paper's
-p is the mechanics' hydrostatic pressure over the patch).
+reshapes the map near it. The EP patches (`non_cellularized`, `conductivity`, `conductivity_low`, `contractility`,
+`combined`) run on the window EP to the tube's distal end: the patch delays the wave over it and in its wake
+(docs/benchmarks/ep_window.md), which changes the Lame map along the whole distal tube (below), and the Lame gap near
+the patch of non_cellularized, combined and conductivity is the delayed contraction beside it. Their section reads the
+ring mean of gamma of the window EP (docs/benchmarks/section_input.md); the rows `,u-mean` read gamma of its
+cross-section mean of u_s, the rule before, which left the wall past the mechanics' window 14 % off in gamma on
+non_cellularized's wake. `conductivity` (D^p = 0.1 D) at 60 s on the new rule: Lame peak ratio 1.056 (the same on the
+earlier rule, `conductivity,t60,u-mean`) against the stiff patch's 1.184 at the same stiffness, a Lame gap of 0.12 kPa
+(0.13 before) where the stiff patch has none, catheter peak ratio 1.025 (1.037 before); the rule moved its distal Lame
+map by 13 % and the map near the patch by 0.4 % (below). The paper: no significant change of p against the stiff
+patch, and a p_i gap more pronounced than the stiff patch's "because the contraction of the tissue surrounding the
+patch is delayed" (Fig. 11): the gap agrees, the p comparison is not the same reading (the paper's p is the mechanics'
+hydrostatic pressure over the patch). `conductivity_low` (D^p = 0.01 D, the host's reaction) at 60 s: Lame peak ratio
+1.777 and no Lame gap (a rise of 0.36 kPa), catheter peak ratio 1.029, the inner wall's largest inward displacement
+near the patch 0.605 cm (conductivity 0.608). The paper (Appendix E): no significant difference from D^p = 0.1 D. The
+catheter agrees (1.029 against 1.025, below its H error); the Lame reading near the patch does not (1.78 against 1.06:
+the largest Lame amplitude near the patch, 0.78 kPa, is above the healthy tube's largest anywhere, 0.63, in every 10 s
+of the record). The two EPs differ little at the front's probes (docs/benchmarks/ep_window.md, the wave across each EP
+patch: peak u_s 0.88 and 0.89 in the patch, delay over the centre +0.20 and +0.44 s); what in the lower-D patch's wave
+the window's mechanics answers with a 1.7x larger hoop stress is not identified yet. `contractility`
+(conductivity_low's EP and the patch's contractility halved) at 60 s: Lame peak ratio 1.305 (1.333 over the 20 s run)
+and no Lame gap (a rise of 0.14 kPa), catheter peak ratio 1.043, the inner wall's largest inward displacement near the
+patch 0.587 cm against the healthy 0.618: halving the patch's contraction takes about half of conductivity_low's rise
+away. The paper: p varies significantly against Fig. 6, 0.4 cm displacement around the patch, a p_i gap more
+pronounced than Fig. 11's (Fig. NonDiffContra): ours has a large change of the Lame peak but no gap, and 0.03 cm less
+inward displacement near the patch.
 `combined` (non_cellularized's EP and the patch's contractility halved) at 60 s is non_cellularized's map with a
 local change: its Lame map is 5.3 % off non_cellularized's near the patch (its patch-effect map 10 %), 0.0 % distally
 and proximally, and the catheter map 0.9 %; Lame peak ratio 0.949 against 0.952, the inner wall's largest inward
