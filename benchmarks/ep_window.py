@@ -256,7 +256,8 @@ def _scenes_table() -> str:
     from colontwin import scenes
 
     cases = {SCENE: "h0.125", **{sc: label for label, (sc, _) in SCENE_LEVELS.items()}}
-    rows = []
+    rows, ref = [], OUT / "conductivity-h0.125.npz"  # the others' u_s against D^p = 0.1 D's
+    ref = dict(np.load(ref)) if ref.exists() else None
     for scene, label in cases.items():
         if not (OUT / f"{label}.npz").exists():
             continue
@@ -264,15 +265,18 @@ def _scenes_table() -> str:
         ep = scenes.load(scene).ep.values
         k = len(d["z"]) // 2
         factors = ", ".join(f"{key} {ep[key]:g}" for key in sorted(ep) if key.endswith("_patch_factor"))
+        against = ("-" if ref is None or scene == "conductivity" else
+                   f"{_rel(d['u_s'], ref['u_s']):.1%} ({_rel(d['u_s'][:, 0, :, 0], ref['u_s'][:, 0, :, 0]):.1%})")
         rows.append(f"| {scene} | {factors or '-'} | {np.abs(d['u_s'][:, 0, k, 0]).max():.3f} | "
-                    f"{np.abs(d['u_s'][:, 1, k, 0]).max():.3f} | {_delay(d)} | {_cv(d, scene)} |")
+                    f"{np.abs(d['u_s'][:, 1, k, 0]).max():.3f} | {_delay(d)} | {_cv(d, scene)} | {against} |")
     if len(rows) < 2:
         return ""
     return ("*The wave across each EP patch* (the level h0.125, each scene's patch EP from its own 550 s warm-up at dt "
             "= 0.1 s; `contractility` has `conductivity_low`'s EP and `combined` `non_cellularized`'s):\n\n"
             "| scene | the patch's EP | u_s peak in the patch (mid-patch, centre) | u_s peak at mid-rim over the centre "
             "| delay at mid-rim over the centre (s) | velocity over the patch's proximal half, mid-rim (cm/s): axial -> "
-            "window |\n|---|---|---|---|---|---|\n" + "\n".join(rows))
+            "window | u_s against conductivity's (rel L2 at all probes; at the patch's depth on its centre line) |\n"
+            "|---|---|---|---|---|---|---|\n" + "\n".join(rows))
 
 
 def _scene():

@@ -184,20 +184,22 @@ hydrostatic pressure over the patch). `conductivity_low` (D^p = 0.01 D, the host
 near the patch 0.605 cm (conductivity 0.608). The paper (Appendix E): no significant difference from D^p = 0.1 D. The
 catheter agrees (1.029 against 1.025, below its H error); the Lame reading near the patch does not (1.78 against 1.06:
 the largest Lame amplitude near the patch, 0.78 kPa, is above the healthy tube's largest anywhere, 0.63, in every 10 s
-of the record). The two EPs differ little at the front's probes (docs/benchmarks/ep_window.md, the wave across each EP
-patch: peak u_s 0.88 and 0.89 in the patch, delay over the centre +0.20 and +0.44 s); at the sensor of the largest
-amplitude (z = 24.3 cm, 20-30 s of radii.csv and hrm_lame.csv) the inner wall moves inward as far as conductivity's
-(0.591 against 0.593 cm) while the Lame reading is 0.78 against 0.44 kPa, and it peaks at the wall's largest
-contraction (22.7 s), where conductivity's and the healthy run's peak 1.1 s before it: the same ring-mean motion under
-a larger ring-mean hoop stress. A stress concentration where the active strain changes sharply at the patch's edge (a
-patch 100x less conductive than the host smooths its edge less) would read so; not verified (the next step: replay
-both EP fields through the window and read the hoop stress around the ring). `contractility` (conductivity_low's EP
-and the patch's contractility halved) at 60 s: Lame peak ratio 1.305 (1.333 over the 20 s run) and no Lame gap (a rise
-of 0.14 kPa), catheter peak ratio 1.043, the inner wall's largest inward displacement near the patch 0.587 cm against
-the healthy 0.618: halving the patch's contraction takes about half of conductivity_low's rise away. The paper: p
-varies significantly against Fig. 6, 0.4 cm displacement around the patch, a p_i gap more pronounced than Fig. 11's
-(Fig. NonDiffContra): ours has a large change of the Lame peak but no gap, and 0.03 cm less inward displacement near
-the patch.
+of the record). The two EPs have the same peaks and durations in the patch but not the same timing
+(docs/benchmarks/ep_window.md, the wave across each EP patch: peak u_s 0.88 and 0.89, delay over the centre +0.20 and
++0.44 s; conductivity_low's u_s 10.9 % off conductivity's at the probes, 26 % at the patch's depth on its centre line,
+where its wave takes 1 s from the patch's proximal edge to the next station against 0.5 s); at the sensor of the
+largest amplitude (z = 24.3 cm, 20-30 s of radii.csv and hrm_lame.csv) the inner wall moves inward as far as
+conductivity's (0.591 against 0.593 cm) while the Lame reading is 0.78 against 0.44 kPa, and it peaks at the wall's
+largest contraction (22.7 s), where conductivity's and the healthy run's peak 1.1 s before it: the same ring-mean
+motion under a larger ring-mean hoop stress. A stress concentration where the active strain changes sharply at the
+patch's edge (a patch 100x less conductive than the host smooths its edge less) would read so; not verified (the next
+step: replay both EP fields through the window and read the hoop stress around the ring). `contractility`
+(conductivity_low's EP and the patch's contractility halved) at 60 s: Lame peak ratio 1.305 (1.333 over the 20 s run)
+and no Lame gap (a rise of 0.14 kPa), catheter peak ratio 1.043, the inner wall's largest inward displacement near the
+patch 0.587 cm against the healthy 0.618: halving the patch's contraction takes about half of conductivity_low's rise
+away. The paper: p varies significantly against Fig. 6, 0.4 cm displacement around the patch, a p_i gap more
+pronounced than Fig. 11's (Fig. NonDiffContra): ours has a large change of the Lame peak but no gap, and 0.03 cm less
+inward displacement near the patch.
 `combined` (non_cellularized's EP and the patch's contractility halved) at 60 s is non_cellularized's map with a
 local change: its Lame map is 5.3 % off non_cellularized's near the patch (its patch-effect map 10 %), 0.0 % distally
 and proximally, and the catheter map 0.9 %; Lame peak ratio 0.949 against 0.952, the inner wall's largest inward
