@@ -91,10 +91,14 @@ class RingSensors(WallSensors):
         u = self.mech.u
         return ring_radius(self.X_in + self._sample_in(u)), ring_radius(self.X_out + self._sample_out(u))
 
+    def sigma_c_samples(self) -> np.ndarray:
+        """The circumferential Cauchy stress at each inner ring point ``X_in`` (kPa), (len(z), n_theta)."""
+        self._sig.interpolate(self._sig_expr)
+        return self._sample_sig(self._sig)
+
     def sigma_c(self) -> np.ndarray:
         """Ring-averaged circumferential Cauchy stress at the inner wall (kPa), (len(z),)."""
-        self._sig.interpolate(self._sig_expr)
-        return self._sample_sig(self._sig).mean(axis=-1)
+        return self.sigma_c_samples().mean(axis=-1)
 
 
 class AxisymmetricSensors(WallSensors):

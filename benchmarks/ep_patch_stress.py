@@ -1,0 +1,156 @@
+"""Why `conductivity_low`'s Lame reading rises near its patch (issue 20): the two EP patch scenes' window EPs
+replayed through the same window mechanics, quasi-static, at three window meshes.
+
+    python benchmarks/ep_patch_stress.py                  # run each level (its own process), report
+    python benchmarks/ep_patch_stress.py --only report    # the doc part from the stored outputs
+
+The twin's 60 s runs (benchmarks/patch_twin.py) read 0.78 kPa near `conductivity_low`'s patch against 0.47 for
+`conductivity`'s (sensor 18, z = 24.3 cm), with the same inward motion of the wall there. The two scenes have the
+same mechanics (mu_p = 2 mu) and differ only in the patch's conductivity (D^p = 0.01 D against 0.1 D), so the
+difference is the EP field's. Here both EPs (benchmarks/ep_window.py's level h0.125: the half window, margin 2.5
+cm, each from its own cached 550 s warm-up at dt = 0.1 s) drive one mechanics each, on the same window mesh and
+section; the section reads the axial (healthy) wave in both, so only the window's u_s differs. Samples every 0.5 s
+(the default mesh over one 10 s period, the finer meshes over the reading's peak). Mechanics levels (all P2/P1,
+half window, margin 2.5 cm, 6 tetrahedral layers through the wall, 0.125 cm along z): the patch scenes' default
+(cells 8x longer around the tube than along it: 1 cm around), and 4x and 2x (0.5 and 0.25 cm around).
+
+Readings at the window's sensors: the Lame reading p_sensor, the ring-mean inner radius, and around each ring the
+inner wall's circumferential stress sigma_c and u_s at its 32 points (colontwin.manometry.sensors.RingSensors).
+Output: benchmarks/ep_patch_stress_outputs/<level>.npz; the doc part docs/benchmarks/ep_patch_stress.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+OUT = HERE / "ep_patch_stress_outputs"
+DOC = HERE.parent / "docs" / "benchmarks" / "ep_patch_stress.md"
+SCENES = ("conductivity", "conductivity_low")
+WARMUP, DT, EP_LEVEL = 550.0, 0.1, "h0.125"  # benchmarks/ep_window.py's level of both scenes
+MARGIN = 2.5
+#: level -> (window aspect, sample times (s of EP time))
+LEVELS = {"aspect8": (8.0, np.arange(555.0, 565.01, 0.5)), "aspect4": (4.0, np.arange(561.0, 564.51, 0.5)),
+          "aspect2": (2.0, np.arange(561.0, 564.51, 0.5))}
+MESH = {"mesh_size": 0.125, "n_r": 6, "cell": "tetrahedron", "mirror": True}
+log = logging.getLogger("ep_patch_stress")
+
+
+def run(level: str) -> None:
+    import dolfinx_solver  # noqa: F401
+
+    from colontwin import scenes
+    from colontwin.ep.window import WindowEP
+    from colontwin.manometry import sensor_z
+    from colontwin.mechanics.window import SectionWindow
+    from colontwin.sampling import sampler_for
+
+    aspect, times = LEVELS[level]
+    scene = {s: scenes.load(s, {"mechanics": {"solver": "matfree"}}) for s in SCENES}
+    patch = scene[SCENES[0]].patch_spec()
+    assert all(scene[s].mechanics_params() == scene[SCENES[0]].mechanics_params() for s in SCENES)
+    window = (patch.center_z - patch.r_max - MARGIN, patch.center_z + patch.r_max + MARGIN)
+    from ep_window import LEVELS as EP_LEVELS
+
+    h, n_r, margin = EP_LEVELS[EP_LEVEL]
+    assert margin == MARGIN
+    z_s = sensor_z(50.0)
+    ep, mech, ring_u_s = {}, {}, {}
+    for s in SCENES:
+        ep[s] = WindowEP({**scene[s].ep.values, "dt": DT}, patch, window=window, mesh_size=h, n_r=n_r, mirror=True,
+                         warmup=WARMUP)
+        mech[s] = SectionWindow(scene[s].mechanics_params(), patch, window=window, sensor_z=z_s, aspect=aspect, **MESH)
+        rings = mech[s].sensors.window
+        X = rings.X_in + np.array([0.0, 0.0, mech[s].z_a - ep[s].z_a])  # the EP window's coordinates
+        ring_u_s[s] = sampler_for(ep[s].window.V, X, mech[s].mirror_normal)
+    inside = mech[SCENES[0]].inside
+    keys = ("p_sensor", "r_inner", "sigma_ring", "u_s_ring", "solve_s")
+    out = {s: {k: [] for k in keys} for s in SCENES}
+    for t in times:
+        for s in SCENES:
+            ep[s].advance(t)
+            u_s_window = ep[s].sampler(mech[s].x_window)(ep[s].window.u_s)
+            t0 = time.perf_counter()
+            mech[s].solve(ep[s].u_s_axial, lambda x, v=u_s_window: v)
+            o, m = out[s], mech[s].measure()
+            o["solve_s"].append(time.perf_counter() - t0)
+            o["p_sensor"].append(m["p_sensor"])
+            o["r_inner"].append(m["r_inner"])
+            o["sigma_ring"].append(mech[s].sensors.window.sigma_c_samples())
+            o["u_s_ring"].append(ring_u_s[s](ep[s].window.u_s))
+        log.info("%s: t = %.1f s: %s", level, t, {s: f"{out[s]['solve_s'][-1]:.1f} s" for s in SCENES})
+    OUT.mkdir(exist_ok=True)
+    dofs = mech[SCENES[0]].window.model.V_u.dofmap.index_map.size_global * 3
+    np.savez(OUT / f"{level}.npz", t=times, z=z_s, inside=inside, aspect=aspect, dofs=dofs,
+             theta=np.linspace(0.0, 2.0 * np.pi, mech[SCENES[0]].sensors.window.X_in.shape[1], endpoint=False),
+             **{f"{s}_{k}": np.array(v) for s, o in out.items() for k, v in o.items()})
+    for s in SCENES:
+        mech[s].close()
+        ep[s].close()
+
+
+def _peak(d, s: str, near: np.ndarray) -> tuple[float, int, int]:
+    """The largest |p_sensor| over the samples (the first of the default level: from rest) and the sensors ``near``:
+    (kPa, sample, sensor)."""
+    a = np.abs(d[f"{s}_p_sensor"])[:, near]
+    k, j = np.unravel_index(np.argmax(a), a.shape)
+    return float(a[k, j]), int(k), int(np.flatnonzero(near)[j])
+
+
+def report() -> str:
+    from colontwin import scenes
+
+    patch = scenes.load(SCENES[0]).patch_spec()
+    data = {lv: dict(np.load(OUT / f"{lv}.npz")) for lv in LEVELS if (OUT / f"{lv}.npz").exists()}
+    if not data:
+        return ""
+    rows = ["| window mesh (cells around / along) | dofs | Lame peak near the patch: conductivity (kPa) | conductivity_low "
+            "(kPa) | ratio | its sensor z (cm), time (s) | inner radius there: conductivity, conductivity_low (cm) "
+            "| sigma_c around that ring, conductivity_low: min, max (kPa) | mechanics per solve (s) |",
+            "|---|---|---|---|---|---|---|---|---|"]
+    for d in data.values():
+        near = np.abs(d["z"] - patch.center_z) <= patch.r_max
+        p = {s: _peak(d, s, near) for s in SCENES}
+        _, k, j = p["conductivity_low"]
+        i = int(np.flatnonzero(np.flatnonzero(d["inside"]) == j)[0])  # the sensor's ring among the window's
+        sig = d["conductivity_low_sigma_ring"][k, i]
+        r_in = ", ".join(f"{d[f'{s}_r_inner'][k, j]:.4f}" for s in SCENES)
+        rows.append(f"| {d['aspect']:g} | {int(d['dofs'])} | {p['conductivity'][0]:.3f} | {p['conductivity_low'][0]:.3f} "
+                    f"| {p['conductivity_low'][0] / p['conductivity'][0]:.3f} | {d['z'][j]:.2f}, {d['t'][k]:.1f} "
+                    f"| {r_in} | {sig.min():.2f}, {sig.max():.2f} | "
+                    f"{np.median(np.concatenate([d[f'{s}_solve_s'][1:] for s in SCENES])):.1f} |")
+    text = f"""## Why conductivity_low's Lame reading rises (`benchmarks/ep_patch_stress.py`)
+
+{(chr(10) * 2).join(__doc__.split(chr(10) + chr(10))[2:4]).strip()}
+
+{chr(10).join(rows)}
+"""
+    DOC.write_text(f"<!-- written by benchmarks/ep_patch_stress.py --only report -->\n{text}")
+    return text
+
+
+def main(argv=None) -> None:
+    sys.path.insert(0, str(HERE))
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", choices=["run", "report", *LEVELS])
+    a = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(name)s: %(message)s")
+    if a.only in LEVELS:
+        return run(a.only)
+    if a.only in (None, "run"):
+        for lv in LEVELS:
+            if not (OUT / f"{lv}.npz").exists():
+                subprocess.run([sys.executable, __file__, "--only", lv], check=True)
+    if a.only in (None, "report"):
+        log.info("%s", report())
+
+
+if __name__ == "__main__":
+    main()
