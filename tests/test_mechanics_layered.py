@@ -29,24 +29,30 @@ def inflate(n_r, cache, cell):
         assert rep.converged
         rings = RingSensors(s, np.array([0.5]), RI, RO)
         r_in, _ = rings.radii()
-        return float(r_in[0]), float(rings.sigma_c()[0]), np.abs(s.reactions()["point"]).max()
+        ring = rings.sigma_c_samples()[0]  # the hoop stress at each of the ring's 32 points
+        assert ring.shape == (32,) and rings.sigma_c()[0] == pytest.approx(ring.mean(), rel=1e-12)
+        return float(r_in[0]), ring, np.abs(s.reactions()["point"]).max()
 
 
 @pytest.mark.parametrize("cell", ["hexahedron", "tetrahedron"])
 def test_inflation_hoop_stress_converges_at_order_2_through_the_wall(cache, cell):
     r_exact = analytic.thick_wall_inner_radius(P0, RI, RO)
     _, stt = analytic.thick_wall_stress(r_exact, RI, RO, [RI])
-    err_r, err_s = [], []
+    err_r, err_s, err_ring = [], [], []
     for n_r in (1, 2, 4):
-        r, sigma_c, react = inflate(n_r, cache, cell)
+        r, ring, react = inflate(n_r, cache, cell)
         err_r.append(abs((r - RI) / (r_exact - RI) - 1))
-        err_s.append(abs(sigma_c / stt[0] - 1))
+        err_s.append(abs(ring.mean() / stt[0] - 1))
+        err_ring.append(np.abs(ring / stt[0] - 1).max())  # each point, not only the ring's mean
         assert react < 1e-8  # the isostatic point constraints carry no load
     # measured, hexahedra: sigma_c(r_i) 1.9e-3, 6.0e-4, 1.6e-4 (orders 1.6, 1.9), r_i 2.4e-5, 4.4e-6, 3.2e-6 of the
     # inflation; tetrahedra: sigma_c(r_i) 1.2e-3, 4.3e-4, 1.2e-4 (orders 1.5, 1.8), r_i 6.5e-5, 2.2e-6, 8e-8
     assert err_s[0] > err_s[1] > err_s[2] and err_s[2] < 5e-4
     assert np.log2(err_s[1] / err_s[2]) > 1.7
     assert max(err_r) < 1e-4
+    # each ring point's hoop stress converges too (an axisymmetric load: no point is far from the mean), measured
+    # hexahedra 1.9e-3, 6.0e-4, 1.6e-4; tetrahedra 3.2e-3, 8.0e-4, 2.7e-4
+    assert err_ring[2] < 5e-4 and np.log2(err_ring[1] / err_ring[2]) > 1.5
 
 
 def test_underintegrated_q2_hexahedra_are_refused(cache):
