@@ -16,7 +16,7 @@ half window, margin 2.5 cm, 6 tetrahedral layers through the wall, 0.125 cm alon
 
 Readings at the window's sensors: the Lame reading p_sensor, the ring-mean inner radius, and around each ring the
 inner wall's circumferential stress sigma_c and u_s at its 32 points (colontwin.manometry.sensors.RingSensors).
-Output: benchmarks/ep_patch_stress_outputs/<level>.npz; the doc part docs/benchmarks/ep_patch_stress.md.
+Output: benchmarks/ep_patch_stress_outputs/<level>-<scene>.npz; the doc part docs/benchmarks/ep_patch_stress.md.
 """
 
 from __future__ import annotations
@@ -32,7 +32,6 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 OUT = HERE / "ep_patch_stress_outputs"
-DOC = HERE.parent / "docs" / "benchmarks" / "ep_patch_stress.md"
 SCENES = ("conductivity", "conductivity_low")
 WARMUP, DT, EP_LEVEL = 550.0, 0.1, "h0.125"  # benchmarks/ep_window.py's level of both scenes
 MARGIN = 2.5
@@ -43,7 +42,7 @@ MESH = {"mesh_size": 0.125, "n_r": 6, "cell": "tetrahedron", "mirror": True}
 log = logging.getLogger("ep_patch_stress")
 
 
-def run(level: str) -> None:
+def run(level: str, scene_name: str) -> None:
     import dolfinx_solver  # noqa: F401
 
     from colontwin import scenes
@@ -56,6 +55,7 @@ def run(level: str) -> None:
     scene = {s: scenes.load(s, {"mechanics": {"solver": "matfree"}}) for s in SCENES}
     patch = scene[SCENES[0]].patch_spec()
     assert all(scene[s].mechanics_params() == scene[SCENES[0]].mechanics_params() for s in SCENES)
+    scene = {scene_name: scene[scene_name]}  # one mechanics a process (the finest level: ~10 GB each)
     window = (patch.center_z - patch.r_max - MARGIN, patch.center_z + patch.r_max + MARGIN)
     from ep_window import LEVELS as EP_LEVELS
 
@@ -63,18 +63,17 @@ def run(level: str) -> None:
     assert margin == MARGIN
     z_s = sensor_z(50.0)
     ep, mech, ring_u_s = {}, {}, {}
-    for s in SCENES:
+    for s in scene:
         ep[s] = WindowEP({**scene[s].ep.values, "dt": DT}, patch, window=window, mesh_size=h, n_r=n_r, mirror=True,
                          warmup=WARMUP)
         mech[s] = SectionWindow(scene[s].mechanics_params(), patch, window=window, sensor_z=z_s, aspect=aspect, **MESH)
         rings = mech[s].sensors.window
         X = rings.X_in + np.array([0.0, 0.0, mech[s].z_a - ep[s].z_a])  # the EP window's coordinates
         ring_u_s[s] = sampler_for(ep[s].window.V, X, mech[s].mirror_normal)
-    inside = mech[SCENES[0]].inside
     keys = ("p_sensor", "r_inner", "sigma_ring", "u_s_ring", "solve_s")
-    out = {s: {k: [] for k in keys} for s in SCENES}
+    out = {s: {k: [] for k in keys} for s in scene}
     for t in times:
-        for s in SCENES:
+        for s in scene:
             ep[s].advance(t)
             u_s_window = ep[s].sampler(mech[s].x_window)(ep[s].window.u_s)
             t0 = time.perf_counter()
@@ -85,13 +84,14 @@ def run(level: str) -> None:
             o["r_inner"].append(m["r_inner"])
             o["sigma_ring"].append(mech[s].sensors.window.sigma_c_samples())
             o["u_s_ring"].append(ring_u_s[s](ep[s].window.u_s))
-        log.info("%s: t = %.1f s: %s", level, t, {s: f"{out[s]['solve_s'][-1]:.1f} s" for s in SCENES})
+        log.info("%s %s: t = %.1f s: %.1f s", level, scene_name, t, out[scene_name]["solve_s"][-1])
     OUT.mkdir(exist_ok=True)
-    dofs = mech[SCENES[0]].window.model.V_u.dofmap.index_map.size_global * 3
-    np.savez(OUT / f"{level}.npz", t=times, z=z_s, inside=inside, aspect=aspect, dofs=dofs,
-             theta=np.linspace(0.0, 2.0 * np.pi, mech[SCENES[0]].sensors.window.X_in.shape[1], endpoint=False),
+    sw = mech[scene_name]
+    np.savez(OUT / f"{level}-{scene_name}.npz", t=times, z=z_s, inside=sw.inside, aspect=aspect,
+             dofs=sw.window.model.V_u.dofmap.index_map.size_global * 3,
+             theta=np.linspace(0.0, 2.0 * np.pi, sw.sensors.window.X_in.shape[1], endpoint=False),
              **{f"{s}_{k}": np.array(v) for s, o in out.items() for k, v in o.items()})
-    for s in SCENES:
+    for s in scene:
         mech[s].close()
         ep[s].close()
 
@@ -105,10 +105,13 @@ def _peak(d, s: str, near: np.ndarray) -> tuple[float, int, int]:
 
 
 def report() -> str:
+    from report import machine, write_part
+
     from colontwin import scenes
 
     patch = scenes.load(SCENES[0]).patch_spec()
-    data = {lv: dict(np.load(OUT / f"{lv}.npz")) for lv in LEVELS if (OUT / f"{lv}.npz").exists()}
+    data = {lv: {k: v for s in SCENES for k, v in np.load(OUT / f"{lv}-{s}.npz").items()} for lv in LEVELS
+            if all((OUT / f"{lv}-{s}.npz").exists() for s in SCENES)}
     if not data:
         return ""
     rows = ["| window mesh (cells around / along) | dofs | Lame peak near the patch: conductivity (kPa) | conductivity_low "
@@ -126,28 +129,73 @@ def report() -> str:
                     f"| {p['conductivity_low'][0] / p['conductivity'][0]:.3f} | {d['z'][j]:.2f}, {d['t'][k]:.1f} "
                     f"| {r_in} | {sig.min():.2f}, {sig.max():.2f} | "
                     f"{np.median(np.concatenate([d[f'{s}_solve_s'][1:] for s in SCENES])):.1f} |")
-    text = f"""## Why conductivity_low's Lame reading rises (`benchmarks/ep_patch_stress.py`)
+    text = f"""# Why conductivity_low's Lame reading rises (`benchmarks/ep_patch_stress.py`)
 
-{(chr(10) * 2).join(__doc__.split(chr(10) + chr(10))[2:4]).strip()}
+Generated by `benchmarks/ep_patch_stress.py` ({machine()}). {(chr(10) * 2).join(__doc__.split(chr(10) + chr(10))[2:4]).strip()}
 
 {chr(10).join(rows)}
+
+{figure(data, patch)}
+
+{READING}
 """
-    DOC.write_text(f"<!-- written by benchmarks/ep_patch_stress.py --only report -->\n{text}")
+    write_part("ep_patch_stress", text)
     return text
+
+
+def figure(data: dict, patch) -> str:
+    """docs/figures/ep_patch_stress.png: around the ring of conductivity_low's Lame peak, sigma_c and u_s of both EPs
+    at each mesh, and the Lame reading there over time (the default mesh); returns the figure's Markdown."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from report import figure_path
+
+    fig, (a, b, c) = plt.subplots(1, 3, figsize=(14, 4))
+    for n, (lv, d) in enumerate(data.items()):
+        near = np.abs(d["z"] - patch.center_z) <= patch.r_max
+        _, k, j = _peak(d, "conductivity_low", near)
+        i = int(np.flatnonzero(np.flatnonzero(d["inside"]) == j)[0])
+        deg = np.degrees(d["theta"])
+        deg = np.where(deg > 180.0, deg - 360.0, deg)
+        order = np.argsort(deg)
+        for s, style in zip(SCENES, ("--", "-")):
+            a.plot(deg[order], d[f"{s}_sigma_ring"][k, i][order], style, color=f"C{n}", label=f"{s}, {lv}")
+            if n == 0:
+                b.plot(deg[order], d[f"{s}_u_s_ring"][k, i][order], style, color="k", label=s)
+                c.plot(d["t"][1:], d[f"{s}_p_sensor"][1:, j], style, color="k", label=s)
+        if n == 0:
+            title = f"z = {d['z'][j]:.2f} cm, t = {d['t'][k]:.1f} s"
+    a.axvspan(-np.degrees(patch.r_min / 2.5), np.degrees(patch.r_min / 2.5), color="0.9")
+    b.axvspan(-np.degrees(patch.r_min / 2.5), np.degrees(patch.r_min / 2.5), color="0.9", label="the patch")
+    a.set(xlabel="angle from the patch centre (degrees)", ylabel="sigma_c at the inner wall (kPa)", title=title)
+    b.set(xlabel="angle from the patch centre (degrees)", ylabel="u_s at the inner wall", title=title)
+    c.set(xlabel="EP time (s)", ylabel="Lame reading p_sensor (kPa)", title=f"the sensor at z = {d['z'][j]:.2f} cm, aspect 8")
+    for ax in (a, b, c):
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(figure_path("ep_patch_stress.png"), dpi=110)
+    return "![sigma_c and u_s around the ring](../figures/ep_patch_stress.png)"
+
+
+READING = """**Reading.** (to be written from the stored results)"""
 
 
 def main(argv=None) -> None:
     sys.path.insert(0, str(HERE))
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--only", choices=["run", "report", *LEVELS])
+    ap.add_argument("--only", choices=["run", "report"])
+    ap.add_argument("--variant", nargs=2, metavar=("LEVEL", "SCENE"), help="one run in this process")
     a = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(name)s: %(message)s")
-    if a.only in LEVELS:
-        return run(a.only)
+    if a.variant:
+        return run(*a.variant)
     if a.only in (None, "run"):
         for lv in LEVELS:
-            if not (OUT / f"{lv}.npz").exists():
-                subprocess.run([sys.executable, __file__, "--only", lv], check=True)
+            for s in SCENES:
+                if not (OUT / f"{lv}-{s}.npz").exists():
+                    subprocess.run([sys.executable, __file__, "--variant", lv, s], check=True)
     if a.only in (None, "report"):
         log.info("%s", report())
 

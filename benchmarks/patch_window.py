@@ -39,20 +39,22 @@ SCENES = {"stiff_patch": "p: ~5 -> > 7 kPa over the patch", "stiff_patch_r2": "p
           "soft_patch": "p: ~5 -> < 3 kPa over the patch", "soft_patch_r2": "p: ~5 -> < 3 kPa over the patch"}
 #: window levels: SectionWindow's mesh keywords (P2/P1 tetrahedra, layered through the wall; the levers' measured
 #: order on the healthy tube, docs/benchmarks/mechanics_window.md: n_r first); 'layers6-half' is layers6 on the
-#: half window of the mirror symmetry (SectionWindow's ``mirror``: half the dofs, the same problem)
+#: half window of the mirror symmetry (SectionWindow's ``mirror``: half the dofs, the same problem); 'layers6-half-a4'
+#: its cells around the tube halved (0.5 cm: the one lever the reference, 1 cm around, does not refine)
 LEVELS = {"coarse": {"mesh_size": 0.125, "n_r": 2, "aspect": 4.0, "cell": "tetrahedron"},
           "fine": {"mesh_size": 0.125, "n_r": 4, "aspect": 4.0, "cell": "tetrahedron"},
           "layers6": {"mesh_size": 0.125, "n_r": 6, "aspect": 8.0, "cell": "tetrahedron"},
           "layers8": {"mesh_size": 0.125, "n_r": 8, "aspect": 8.0, "cell": "tetrahedron"},
           "layers6-z": {"mesh_size": 0.0625, "n_r": 6, "aspect": 16.0, "cell": "tetrahedron"},
-          "layers6-half": {"mesh_size": 0.125, "n_r": 6, "aspect": 8.0, "cell": "tetrahedron", "mirror": True}}
+          "layers6-half": {"mesh_size": 0.125, "n_r": 6, "aspect": 8.0, "cell": "tetrahedron", "mirror": True},
+          "layers6-half-a4": {"mesh_size": 0.125, "n_r": 6, "aspect": 4.0, "cell": "tetrahedron", "mirror": True}}
 #: a level's solver keywords: at 0.52 M dofs MUMPS's default workspace (its estimate + 200 %) fails to allocate
 #: (INFOG(1) = -13) on 24 GB; the estimate + 40 % factorises
 SOLVER_KW = {"layers6-z": {"petsc_options": {"mat_mumps_icntl_14": 40}}}
 #: the level stored as a scene's patch reference (benchmarks/reference/<scene>_window), where it ran
 REFERENCE_LEVEL = "layers6-z"
 #: each level's refinements (one lever each): a level's row gives its difference from each
-REFINED = {"coarse": ["fine"], "fine": ["layers6"], "layers6": ["layers8", "layers6-z"], "layers6-half": ["layers6-z"]}
+REFINED = {"coarse": ["fine"], "fine": ["layers6"], "layers6": ["layers8", "layers6-z"], "layers6-half": ["layers6-z", "layers6-half-a4"]}
 MARGIN = 2.5  # cm past the patch's axial edge
 #: the lumen stations every level records r_inner at (the scenes' n_profile when the levels ran; since 200): one
 #: grid for all, so the catheter replay compares wall motions, not station counts

@@ -22,7 +22,7 @@ DOCS = ROOT / "docs"
 MODEL_ORDER = ["equations", "geometry", "ep", "mechanics", "manometry", "coupling", "scenes", "fmi"]
 CATALOGUE = ROOT / "src" / "colontwin" / "scenes" / "catalogue"
 BENCH_ORDER = ["geometry", "geometry_order", "ep", "mechanics", "mechanics_axisymmetric", "mechanics_layered",
-               "mechanics_window", "patch_window", "ep_window", "section_input", "patch_twin", "window_solvers", "fmi",
+               "mechanics_window", "patch_window", "ep_window", "section_input", "patch_twin", "ep_patch_stress", "window_solvers", "fmi",
                "coupled", "mpi", "stress", "front", "front_healthy", "lumen", "scenes"]
 
 MODEL_HEAD = """# colontwin: the model as implemented
