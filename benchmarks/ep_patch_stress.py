@@ -33,17 +33,27 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 OUT = HERE / "ep_patch_stress_outputs"
 SCENES = ("conductivity", "conductivity_low")
-WARMUP, DT, EP_LEVEL = 550.0, 0.1, "h0.125"  # benchmarks/ep_window.py's level of both scenes
+WARMUP, DT = 550.0, 0.1  # s: benchmarks/ep_window.py's warm-up and EP step
 MARGIN = 2.5
-#: level -> (window aspect, sample times (s of EP time))
-LEVELS = {"aspect8": (8.0, np.arange(555.0, 565.01, 0.5)), "aspect4": (4.0, np.arange(561.0, 564.51, 0.5)),
-          "aspect2": (2.0, np.arange(561.0, 564.51, 0.5))}
+PERIOD, PEAK = np.arange(555.0, 565.01, 0.5), np.arange(561.0, 564.51, 0.5)  # sample times (s of EP time)
+#: aspect 2: matfree's Krylov solve diverges from rest; MUMPS with its workspace at its estimate + 40 %
+_MUMPS = {"solver": "default", "petsc_options": {"mat_mumps_icntl_14": 40}}
+#: level -> the mechanics window's aspect (cells around over along: 8 is 1 cm around), the sample times, the EP
+#: level (benchmarks/ep_window.py's; each scene's own warm-up), the mechanics solver, the scenes run
+LEVELS = {"aspect8": {"aspect": 8.0, "times": PERIOD, "ep": "h0.125", "solver": {"solver": "matfree"}, "scenes": SCENES},
+          "aspect4": {"aspect": 4.0, "times": PEAK, "ep": "h0.125", "solver": {"solver": "matfree"}, "scenes": SCENES},
+          "aspect2": {"aspect": 2.0, "times": PEAK, "ep": "h0.125", "solver": _MUMPS, "scenes": SCENES},
+          "aspect8-ep-nr6": {"aspect": 8.0, "times": PERIOD, "ep": "h0.125-nr6", "solver": {"solver": "matfree"},
+                             "scenes": ("conductivity_low",)}}
 MESH = {"mesh_size": 0.125, "n_r": 6, "cell": "tetrahedron", "mirror": True}
 log = logging.getLogger("ep_patch_stress")
 
 
 def run(level: str, scene_name: str) -> None:
+    """One scene's EP through one mechanics level: benchmarks/ep_patch_stress_outputs/<level>-<scene>.npz."""
     import dolfinx_solver  # noqa: F401
+
+    from ep_window import LEVELS as EP_LEVELS
 
     from colontwin import scenes
     from colontwin.ep.window import WindowEP
@@ -51,49 +61,41 @@ def run(level: str, scene_name: str) -> None:
     from colontwin.mechanics.window import SectionWindow
     from colontwin.sampling import sampler_for
 
-    aspect, times = LEVELS[level]
-    scene = {s: scenes.load(s, {"mechanics": {"solver": "matfree"}}) for s in SCENES}
-    patch = scene[SCENES[0]].patch_spec()
-    assert all(scene[s].mechanics_params() == scene[SCENES[0]].mechanics_params() for s in SCENES)
-    scene = {scene_name: scene[scene_name]}  # one mechanics a process (the finest level: ~10 GB each)
+    lv = LEVELS[level]
+    solver = dict(lv["solver"])
+    scene = scenes.load(scene_name, {"mechanics": {"solver": solver.pop("solver")}})
+    assert all(scenes.load(s).mechanics_params() == scenes.load(SCENES[0]).mechanics_params() for s in SCENES)
+    patch = scene.patch_spec()
     window = (patch.center_z - patch.r_max - MARGIN, patch.center_z + patch.r_max + MARGIN)
-    from ep_window import LEVELS as EP_LEVELS
-
-    h, n_r, margin = EP_LEVELS[EP_LEVEL]
+    h, n_r, margin = EP_LEVELS[lv["ep"]]
     assert margin == MARGIN
     z_s = sensor_z(50.0)
-    ep, mech, ring_u_s = {}, {}, {}
-    for s in scene:
-        ep[s] = WindowEP({**scene[s].ep.values, "dt": DT}, patch, window=window, mesh_size=h, n_r=n_r, mirror=True,
-                         warmup=WARMUP)
-        mech[s] = SectionWindow(scene[s].mechanics_params(), patch, window=window, sensor_z=z_s, aspect=aspect, **MESH)
-        rings = mech[s].sensors.window
-        X = rings.X_in + np.array([0.0, 0.0, mech[s].z_a - ep[s].z_a])  # the EP window's coordinates
-        ring_u_s[s] = sampler_for(ep[s].window.V, X, mech[s].mirror_normal)
-    keys = ("p_sensor", "r_inner", "sigma_ring", "u_s_ring", "solve_s")
-    out = {s: {k: [] for k in keys} for s in scene}
-    for t in times:
-        for s in scene:
-            ep[s].advance(t)
-            u_s_window = ep[s].sampler(mech[s].x_window)(ep[s].window.u_s)
-            t0 = time.perf_counter()
-            mech[s].solve(ep[s].u_s_axial, lambda x, v=u_s_window: v)
-            o, m = out[s], mech[s].measure()
-            o["solve_s"].append(time.perf_counter() - t0)
-            o["p_sensor"].append(m["p_sensor"])
-            o["r_inner"].append(m["r_inner"])
-            o["sigma_ring"].append(mech[s].sensors.window.sigma_c_samples())
-            o["u_s_ring"].append(ring_u_s[s](ep[s].window.u_s))
-        log.info("%s %s: t = %.1f s: %.1f s", level, scene_name, t, out[scene_name]["solve_s"][-1])
+    ep = WindowEP({**scene.ep.values, "dt": DT}, patch, window=window, mesh_size=h, n_r=n_r, mirror=True, warmup=WARMUP)
+    sw = SectionWindow(scene.mechanics_params(), patch, window=window, sensor_z=z_s, aspect=lv["aspect"], **MESH,
+                       **solver)
+    rings = sw.sensors.window
+    ring_u_s = sampler_for(ep.window.V, rings.X_in + np.array([0.0, 0.0, sw.z_a - ep.z_a]), sw.mirror_normal)
+    u_s_window = ep.sampler(sw.x_window)
+    out = {k: [] for k in ("p_sensor", "r_inner", "sigma_ring", "u_s_ring", "solve_s")}
+    for t in lv["times"]:
+        ep.advance(t)
+        values = u_s_window(ep.window.u_s)
+        t0 = time.perf_counter()
+        sw.solve(ep.u_s_axial, lambda x, v=values: v)
+        m = sw.measure()
+        out["solve_s"].append(time.perf_counter() - t0)
+        out["p_sensor"].append(m["p_sensor"])
+        out["r_inner"].append(m["r_inner"])
+        out["sigma_ring"].append(rings.sigma_c_samples())
+        out["u_s_ring"].append(ring_u_s(ep.window.u_s))
+        log.info("%s %s: t = %.1f s: %.1f s", level, scene_name, t, out["solve_s"][-1])
     OUT.mkdir(exist_ok=True)
-    sw = mech[scene_name]
-    np.savez(OUT / f"{level}-{scene_name}.npz", t=times, z=z_s, inside=sw.inside, aspect=aspect,
+    np.savez(OUT / f"{level}-{scene_name}.npz", t=lv["times"], z=z_s, inside=sw.inside, aspect=lv["aspect"],
              dofs=sw.window.model.V_u.dofmap.index_map.size_global * 3,
-             theta=np.linspace(0.0, 2.0 * np.pi, sw.sensors.window.X_in.shape[1], endpoint=False),
-             **{f"{s}_{k}": np.array(v) for s, o in out.items() for k, v in o.items()})
-    for s in scene:
-        mech[s].close()
-        ep[s].close()
+             theta=np.linspace(0.0, 2.0 * np.pi, rings.X_in.shape[1], endpoint=False),
+             **{f"{scene_name}_{k}": np.array(v) for k, v in out.items()})
+    sw.close()
+    ep.close()
 
 
 def _peak(d, s: str, near: np.ndarray) -> tuple[float, int, int]:

@@ -54,6 +54,9 @@ REFERENCE = "h0.0625"
 #: the other EP patch scenes on the level h0.125 (the wave across each patch; contractility has conductivity_low's
 #: EP, combined non_cellularized's): label -> (scene, level)
 SCENE_LEVELS = {f"{sc}-h0.125": (sc, "h0.125") for sc in ("conductivity", "conductivity_low")}
+#: conductivity_low's patch on finer EP meshes (its patch's lag behind the host drives its Lame reading,
+#: benchmarks/ep_patch_stress.py): through the wall, and along and around
+SCENE_LEVELS.update({f"conductivity_low-{lv}": ("conductivity_low", lv) for lv in ("h0.125-nr6", "h0.0625")})
 #: each level's comparisons: (other level, what the difference measures)
 COMPARE = {"h0.25": [("h0.0625", "mesh")], "h0.125": [("h0.0625", "mesh"), ("h0.125-nr6", "layers"),
                                                       ("h0.125-m5", "margin"), ("h0.125-d10", "distal margin"),
@@ -145,10 +148,11 @@ def _arrival(t: np.ndarray, u: np.ndarray, level: float = 0.5) -> np.ndarray:
     return t[up] + (level - u[up]) / (u[up + 1] - u[up]) * (t[up + 1] - t[up])
 
 
-def _delay(d) -> str:
-    """The wave's delay at mid-rim over the patch centre (angle 0, the z station at the centre) against the axial."""
+def _delay(d, depth: int = 1) -> str:
+    """The wave's delay at mid-rim (``depth`` 1; 0: mid-patch) over the patch centre (angle 0, the z station at the
+    centre) against the axial."""
     t, k = d["t"], len(d["z"]) // 2
-    tw, ta = _arrival(t, d["u_s"][:, 1, k, 0]), _arrival(t, d["axial"][:, k])
+    tw, ta = _arrival(t, d["u_s"][:, depth, k, 0]), _arrival(t, d["axial"][:, k])
     if not tw.size or not ta.size:
         return "no crossing"
     return f"{tw[0] - ta[np.argmin(abs(ta - tw[0]))]:+.3f}"
@@ -255,7 +259,7 @@ def _scenes_table() -> str:
     """The wave across each EP patch scene's patch on the level h0.125 (its own warm-up, dt 0.1 s)."""
     from colontwin import scenes
 
-    cases = {SCENE: "h0.125", **{sc: label for label, (sc, _) in SCENE_LEVELS.items()}}
+    cases = {SCENE: "h0.125", **{sc: label for label, (sc, base) in SCENE_LEVELS.items() if base == "h0.125"}}
     rows, ref = [], OUT / "conductivity-h0.125.npz"  # the others' u_s against D^p = 0.1 D's
     ref = dict(np.load(ref)) if ref.exists() else None
     for scene, label in cases.items():
@@ -276,7 +280,26 @@ def _scenes_table() -> str:
             "| scene | the patch's EP | u_s peak in the patch (mid-patch, centre) | u_s peak at mid-rim over the centre "
             "| delay at mid-rim over the centre (s) | velocity over the patch's proximal half, mid-rim (cm/s): axial -> "
             "window | u_s against conductivity's (rel L2 at all probes; at the patch's depth on its centre line) |\n"
-            "|---|---|---|---|---|---|---|\n" + "\n".join(rows))
+            "|---|---|---|---|---|---|---|\n" + "\n".join(rows) + _low_levels())
+
+
+def _low_levels() -> str:
+    """conductivity_low's patch EP on the finer meshes against h0.125 (its patch's lag: the delay at mid-patch
+    depth over the centre)."""
+    labels = [lb for lb, (sc, _) in SCENE_LEVELS.items() if sc == "conductivity_low"]
+    data = {lb: dict(np.load(OUT / f"{lb}.npz")) for lb in labels if (OUT / f"{lb}.npz").exists()}
+    base = data.get("conductivity_low-h0.125")
+    if base is None or len(data) < 2:
+        return ""
+    rows = []
+    for lb, d in data.items():
+        diff = "-" if d is base else f"{_diff(base, d):.1%}"
+        rows.append(f"| {SCENE_LEVELS[lb][1]} | {_delay(d, 0)} | {_delay(d)} | "
+                    f"{np.abs(d['u_s'][:, 0, len(d['z']) // 2, 0]).max():.3f} | {diff} |")
+    return ("\n\n*conductivity_low's patch on finer EP meshes* (each from its own 550 s warm-up, dt = 0.1 s; the "
+            "patch's lag behind the host is what its Lame reading reads, docs/benchmarks/ep_patch_stress.md):\n\n"
+            "| EP level | delay at mid-patch depth over the centre (s) | at mid-rim (s) | u_s peak in the patch | h0.125's "
+            "u_s against it (rel L2 at the probes) |\n|---|---|---|---|---|\n" + "\n".join(rows))
 
 
 def _scene():
