@@ -1,5 +1,5 @@
 """Why `conductivity_low`'s Lame reading rises near its patch (issue 20): the two EP patch scenes' window EPs
-replayed through the same window mechanics, quasi-static, at three window meshes.
+replayed through the same window mechanics, quasi-static, at three window meshes and two EP meshes.
 
     python benchmarks/ep_patch_stress.py                  # run each level (its own process), report
     python benchmarks/ep_patch_stress.py --only report    # the doc part from the stored outputs
@@ -12,7 +12,10 @@ cm, each from its own cached 550 s warm-up at dt = 0.1 s) drive one mechanics ea
 section; the section reads the axial (healthy) wave in both, so only the window's u_s differs. Samples every 0.5 s
 (the default mesh over one 10 s period, the finer meshes over the reading's peak). Mechanics levels (all P2/P1,
 half window, margin 2.5 cm, 6 tetrahedral layers through the wall, 0.125 cm along z): the patch scenes' default
-(cells 8x longer around the tube than along it: 1 cm around), and 4x and 2x (0.5 and 0.25 cm around).
+(cells 8x longer around the tube than along it: 1 cm around), and 4x and 2x (0.5 and 0.25 cm around). One more
+level: `conductivity_low`'s EP on 6 layers through the wall (ep_window.py's `conductivity_low-h0.125-nr6`, its own
+warm-up) on the default mechanics: the EP mesh's share in the patch's lag. And on the default level
+`contractility` (conductivity_low's EP, the patch's contractility halved: other mechanics).
 
 Readings at the window's sensors: the Lame reading p_sensor, the ring-mean inner radius, and around each ring the
 inner wall's circumferential stress sigma_c and u_s at its 32 points (colontwin.manometry.sensors.RingSensors).
@@ -40,7 +43,8 @@ PERIOD, PEAK = np.arange(555.0, 565.01, 0.5), np.arange(561.0, 564.51, 0.5)  # s
 _MUMPS = {"solver": "default", "petsc_options": {"mat_mumps_icntl_14": 40}}
 #: level -> the mechanics window's aspect (cells around over along: 8 is 1 cm around), the sample times, the EP
 #: level (benchmarks/ep_window.py's; each scene's own warm-up), the mechanics solver, the scenes run
-LEVELS = {"aspect8": {"aspect": 8.0, "times": PERIOD, "ep": "h0.125", "solver": {"solver": "matfree"}, "scenes": SCENES},
+LEVELS = {"aspect8": {"aspect": 8.0, "times": PERIOD, "ep": "h0.125", "solver": {"solver": "matfree"},
+                     "scenes": (*SCENES, "contractility")},
           "aspect4": {"aspect": 4.0, "times": PEAK, "ep": "h0.125", "solver": {"solver": "matfree"}, "scenes": SCENES},
           "aspect2": {"aspect": 2.0, "times": PEAK, "ep": "h0.125", "solver": _MUMPS, "scenes": SCENES},
           "aspect8-ep-nr6": {"aspect": 8.0, "times": PERIOD, "ep": "h0.125-nr6", "solver": {"solver": "matfree"},
@@ -112,32 +116,37 @@ def report() -> str:
     from colontwin import scenes
 
     patch = scenes.load(SCENES[0]).patch_spec()
-    data = {lv: {k: v for s in SCENES for k, v in np.load(OUT / f"{lv}-{s}.npz").items()} for lv in LEVELS
-            if all((OUT / f"{lv}-{s}.npz").exists() for s in SCENES)}
+    data = {}
+    for lv, spec in LEVELS.items():
+        files = [OUT / f"{lv}-{s}.npz" for s in spec["scenes"]]
+        if all(f.exists() for f in files):
+            data[lv] = {k: v for f in files for k, v in np.load(f).items()}
     if not data:
         return ""
-    rows = ["| window mesh (cells around / along) | dofs | Lame peak near the patch: conductivity (kPa) | conductivity_low "
-            "(kPa) | ratio | its sensor z (cm), time (s) | inner radius there: conductivity, conductivity_low (cm) "
-            "| sigma_c around that ring, conductivity_low: min, max (kPa) | mechanics per solve (s) |",
-            "|---|---|---|---|---|---|---|---|---|"]
-    for d in data.values():
+    rows = ["| level: window (cells around / along), EP | dofs | Lame peak near the patch: conductivity (kPa) "
+            "| conductivity_low (kPa) | ratio | contractility (kPa) | conductivity_low's: sensor z (cm), time (s) "
+            "| inner radius there: conductivity_low, conductivity (cm) | sigma_c around that ring, conductivity_low: "
+            "min, max (kPa) | mechanics per solve (s) |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for lv, d in data.items():
         near = np.abs(d["z"] - patch.center_z) <= patch.r_max
-        p = {s: _peak(d, s, near) for s in SCENES}
+        p = {s: _peak(d, s, near) for s in LEVELS[lv]["scenes"]}
         _, k, j = p["conductivity_low"]
         i = int(np.flatnonzero(np.flatnonzero(d["inside"]) == j)[0])  # the sensor's ring among the window's
         sig = d["conductivity_low_sigma_ring"][k, i]
-        r_in = ", ".join(f"{d[f'{s}_r_inner'][k, j]:.4f}" for s in SCENES)
-        rows.append(f"| {d['aspect']:g} | {int(d['dofs'])} | {p['conductivity'][0]:.3f} | {p['conductivity_low'][0]:.3f} "
-                    f"| {p['conductivity_low'][0] / p['conductivity'][0]:.3f} | {d['z'][j]:.2f}, {d['t'][k]:.1f} "
-                    f"| {r_in} | {sig.min():.2f}, {sig.max():.2f} | "
-                    f"{np.median(np.concatenate([d[f'{s}_solve_s'][1:] for s in SCENES])):.1f} |")
+        r_in = ", ".join(f"{d[f'{s}_r_inner'][k, j]:.4f}" for s in SCENES[::-1] if s in p)
+        cond, contr = (f"{p[s][0]:.3f}" if s in p else "-" for s in ("conductivity", "contractility"))
+        ratio = f"{p['conductivity_low'][0] / p['conductivity'][0]:.3f}" if "conductivity" in p else "-"
+        rows.append(f"| {lv}: {d['aspect']:g}, {LEVELS[lv]['ep']} | {int(d['dofs'])} | {cond} | {p['conductivity_low'][0]:.3f} "
+                    f"| {ratio} | {contr} | {d['z'][j]:.2f}, {d['t'][k]:.1f} | {r_in} | {sig.min():.2f}, {sig.max():.2f} | "
+                    f"{np.median(np.concatenate([d[f'{s}_solve_s'][1:] for s in p])):.1f} |")
+    meshes = {lv: d for lv, d in data.items() if LEVELS[lv]["ep"] == "h0.125"}
     text = f"""# Why conductivity_low's Lame reading rises (`benchmarks/ep_patch_stress.py`)
 
 Generated by `benchmarks/ep_patch_stress.py` ({machine()}). {(chr(10) * 2).join(__doc__.split(chr(10) + chr(10))[2:4]).strip()}
 
 {chr(10).join(rows)}
 
-{figure(data, patch)}
+{figure(meshes, patch) if meshes else ''}
 
 {READING}
 """
@@ -194,8 +203,8 @@ def main(argv=None) -> None:
     if a.variant:
         return run(*a.variant)
     if a.only in (None, "run"):
-        for lv in LEVELS:
-            for s in SCENES:
+        for lv, spec in LEVELS.items():
+            for s in spec["scenes"]:
                 if not (OUT / f"{lv}-{s}.npz").exists():
                     subprocess.run([sys.executable, __file__, "--variant", lv, s], check=True)
     if a.only in (None, "report"):
