@@ -146,10 +146,13 @@ def window_front(all_ms: dict) -> None:
            "grid": f"{len(section['t'])} samples 0.5 s apart x 36 sensors (quasi-static, one-way)",
            "covers": "the window's mesh alone, and of it the axial cell size only: the reference refines the default "
                      "along z (0.0625 cm) and shares its 6 layers through the wall (8 layers move the default's Lame map "
-                     "0.28 %, the patch effect 1.3-2.1 %), the section outside, the EP wave, the samples and the Newton "
-                     "tolerances; not H, the EP's time step, the lumen's load or the start-up",
-           "largest_error_left": "inside the window the axial cell size; over all 36 sensors the section outside "
-                                 "(the healthy twin against the converged section)",
+                     "0.28 %, the patch effect 1.3-2.1 %) and its 1 cm around the tube (0.5 cm around moves the half "
+                     "window's Lame map 0.86 %, the patch effect 3.6 %: stiff_patch, layers6-half-a4), the section "
+                     "outside, the EP wave, the samples and the Newton tolerances; not H, the EP's time step, the "
+                     "lumen's load or the start-up",
+           "largest_error_left": "inside the window the axial and the circumferential cell size alike (3.1 % and 3.6 % "
+                                 "of the patch effect); over all 36 sensors the section outside (the healthy twin "
+                                 "against the converged section)",
            "generated_by": "python benchmarks/patch_window.py --only report", "machine": machine(),
            "rows": rows, "healthy": healthy}
     path = HERE.parent / "src" / "colontwin" / "coupling" / "window_front.json"
@@ -281,6 +284,15 @@ READING = """**Reading the tables.**
   there); the axial size is the larger lever left. A level refined in both (n_r 8 and 0.0625 cm: ~0.7 M dofs) is
   past this machine's memory with MUMPS. Each scene's `layers6-z` run is stored as its patch reference, with its
   healthy twin and provenance, in benchmarks/reference/<scene>_window/.
+* *Around the tube* (`layers6-half-a4`: the half window with 0.5 cm cells around instead of 1 cm, 0.27 M dofs,
+  ~11 s a warm solve; `stiff_patch` only): it moves `layers6-half`'s Lame map 0.86 %, the patch's effect on it 3.6
+  %, p at the patch's centre 1.4 % and the peak ratio by 0.003, as much as the axial refinement does (0.78 %, 3.1 %).
+  Its healthy twin is 3.50 % off the converged section at the window's sensors (4.27 % at 1 cm). The reference
+  (`layers6-z`, 1 cm around) does not refine this lever, so its patch effect carries an error of about this size
+  that its self-convergence does not show (a level refined along z and around, ~1 M dofs, is past MUMPS on 24 GB).
+  `layers6-half-a4` against the reference: 0.78 % in the Lame map, 2.5 % in the effect, which mixes the two levers.
+  The EP patches' stress, whose activation changes sharply around the tube, needs the same lever:
+  docs/benchmarks/ep_patch_stress.md.
 * *The patch front:* `layers6` is the fastest level of the whole window within 5 % of the reference in the Lame
   map, the patch's effect on it and the p ratio (0.85 %, 2.7 %, 2.5 % for `stiff_patch`, 0.83 %, 2.2 %, 2.0 % for
   `soft_patch`); `fine` costs more for less, `coarse` is 13-19 % off in the effect. `layers6-half` is `layers6` on
