@@ -50,6 +50,8 @@ LEVELS = {"aspect8": {"aspect": 8.0, "times": PERIOD, "ep": "h0.125", "solver": 
           "aspect2": {"aspect": 2.0, "times": PEAK, "ep": "h0.125", "solver": _MUMPS, "scenes": SCENES},
           **{f"aspect8-ep-{ep}": {"aspect": 8.0, "times": PERIOD, "ep": ep, "solver": {"solver": "matfree"},
                                   "scenes": ("conductivity_low",)} for ep in ("h0.125-nr6", "h0.0625")}}
+#: what each level's map is compared with: the finest mechanics mesh, or (an EP level) the default on the default EP
+AGAINST = {"aspect8": "aspect2", "aspect4": "aspect2", **{lv: "aspect8" for lv in LEVELS if "-ep-" in lv}}
 MESH = {"mesh_size": 0.125, "n_r": 6, "cell": "tetrahedron", "mirror": True}
 log = logging.getLogger("ep_patch_stress")
 
@@ -111,6 +113,16 @@ def _peak(d, s: str, near: np.ndarray) -> tuple[float, int, int]:
     return float(a[k, j]), int(k), int(np.flatnonzero(near)[j])
 
 
+def _against(d, base, name: str, s: str = "conductivity_low") -> str:
+    """rel L2 of ``d``'s Lame map from ``base``'s over the window's sensors at the samples both have."""
+    if base is None or d is base:
+        return "-"
+    ta, tb = np.round(d["t"], 6), np.round(base["t"], 6)
+    w = d["inside"].astype(bool)
+    a, b = d[f"{s}_p_sensor"][np.isin(ta, tb)][:, w], base[f"{s}_p_sensor"][np.isin(tb, ta)][:, w]
+    return f"{np.linalg.norm(a - b) / np.linalg.norm(b):.1%} ({name})"
+
+
 def report() -> str:
     from report import machine, write_part
 
@@ -127,7 +139,8 @@ def report() -> str:
     rows = ["| level: window (cells around / along), EP | dofs | Lame peak near the patch: conductivity (kPa) "
             "| conductivity_low (kPa) | ratio | contractility (kPa) | conductivity_low's: sensor z (cm), time (s) "
             "| inner radius there: conductivity_low, conductivity (cm) | sigma_c around that ring, conductivity_low: "
-            "min, max (kPa) | mechanics per solve (s) |", "|---|---|---|---|---|---|---|---|---|---|"]
+            "min, max (kPa) | conductivity_low's Lame map: against (rel L2, the window's sensors, the common samples) "
+            "| mechanics per solve (s) |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for lv, d in data.items():
         near = np.abs(d["z"] - patch.center_z) <= patch.r_max
         p = {s: _peak(d, s, near) for s in LEVELS[lv]["scenes"]}
@@ -138,7 +151,8 @@ def report() -> str:
         cond, contr = (f"{p[s][0]:.3f}" if s in p else "-" for s in ("conductivity", "contractility"))
         ratio = f"{p['conductivity_low'][0] / p['conductivity'][0]:.3f}" if "conductivity" in p else "-"
         rows.append(f"| {lv}: {d['aspect']:g}, {LEVELS[lv]['ep']} | {int(d['dofs'])} | {cond} | {p['conductivity_low'][0]:.3f} "
-                    f"| {ratio} | {contr} | {d['z'][j]:.2f}, {d['t'][k]:.1f} | {r_in} | {sig.min():.2f}, {sig.max():.2f} | "
+                    f"| {ratio} | {contr} | {d['z'][j]:.2f}, {d['t'][k]:.1f} | {r_in} | {sig.min():.2f}, {sig.max():.2f} "
+                    f"| {_against(d, data.get(AGAINST.get(lv, '')), AGAINST.get(lv, ''))} | "
                     f"{np.median(np.concatenate([d[f'{s}_solve_s'][1:] for s in p])):.1f} |")
     meshes = {lv: d for lv, d in data.items() if LEVELS[lv]["ep"] == "h0.125"}
     text = f"""# Why conductivity_low's Lame reading rises (`benchmarks/ep_patch_stress.py`)
