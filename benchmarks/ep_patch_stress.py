@@ -205,7 +205,34 @@ def figure(data: dict, patch) -> str:
     return "![sigma_c and u_s around the ring](../figures/ep_patch_stress.png)"
 
 
-READING = """**Reading.** (to be written from the stored results)"""
+READING = """**Reading.**
+
+* *The rise reproduces.* The replay reads conductivity_low's Lame peak near the patch 1.65x conductivity's (0.635
+  against 0.385 kPa, at the sensor z = 25.69 cm; the twin at H = 0.1 s: 0.78 against 0.47 at z = 24.3 cm, 1.66x;
+  the replay's 0.5 s samples catch less of the peak). The inner radius there is the same to 0.003 cm.
+* *Its cause: the patch's depth activates after the tissue over it.* At the peak (t = 563.5 s), conductivity_low's
+  inner wall over the patch is at -6.2 to -7.9 kPa of hoop stress across the patch's whole width, the host's at
+  -0.3 to -1.6 kPa; conductivity's stays within -0.6 to +0.7 kPa (the figure). u_s at that inner wall is 0.24-0.32
+  over the patch against the host's 0.85. In the EP record (docs/benchmarks/ep_window.md, z = 25.75 cm, t = 563.0
+  s), u_s at mid-patch depth is 0.19-0.24 under 0.71-0.76 at mid-rim (the host tissue over the patch);
+  conductivity's 0.34-0.52 under 0.46-0.62. Over the patch centre the wave reaches mid-patch 0.84 s and mid-rim 0.20
+  s after the axial wave (conductivity: 0.56 s and 0.44 s): with D^p = 0.01 D the patch's depth lags the tissue above
+  it by 0.64 s, with 0.1 D by 0.12 s. For that half second the wall over the patch is activated in its outer part and
+  not at its inner surface, and the inner surface is compressed. The ring mean reads it as a peak of its own, 0.5-1
+  s after the host's (the right panel), where conductivity's lag hides inside the host's transient.
+* *Not an edge artefact.* The compression is a plateau over the patch, not a spike at its edge, and it is resolved:
+  cells of 0.5 and 0.25 cm around the tube (the default 1 cm) read 0.661 and 0.644 kPa (1.4 % from the finest at the
+  default), conductivity 0.381 at both; the map near the patch is 7.1 % (default) and 3.7 % (0.5 cm) off the finest.
+* *The patch's own contraction is half of it.* Halving the patch's contractility (`contractility`, the same EP)
+  reads 0.509 kPa: half the rise above conductivity's (0.12 of 0.25 kPa), as in the twin (Lame peak ratio 1.31
+  against 1.78). So the compression comes with the patch's own active strain, through its thickness, not only with
+  the host's pull.
+* *The EP mesh is the larger lever.* 6 EP layers through the wall (4 by default) lengthen the patch's lag (0.94 s
+  against 0.84 s at mid-patch over the centre, ep_window.md) and read 0.604 kPa (-4.9 %); they move the Lame map
+  near the patch 25.7 %, mostly in timing: the largest error left in this reading.
+* *Against the paper.* Appendix E: no significant difference between D^p = 0.1 D and 0.01 D. Our catheter agrees
+  (peak ratio 1.029 against 1.025); our Lame reading does not, and the difference is the model's (a resolved
+  response to a resolved lag), not the discretisation's. Nothing tuned."""
 
 
 def main(argv=None) -> None:

@@ -191,9 +191,13 @@ where its wave takes 1 s from the patch's proximal edge to the next station agai
 largest amplitude (z = 24.3 cm, 20-30 s of radii.csv and hrm_lame.csv) the inner wall moves inward as far as
 conductivity's (0.591 against 0.593 cm) while the Lame reading is 0.78 against 0.44 kPa, and it peaks at the wall's
 largest contraction (22.7 s), where conductivity's and the healthy run's peak 1.1 s before it: the same ring-mean
-motion under a larger ring-mean hoop stress. A stress concentration where the active strain changes sharply at the
-patch's edge (a patch 100x less conductive than the host smooths its edge less) would read so; not verified (the next
-step: replay both EP fields through the window and read the hoop stress around the ring). `contractility`
+motion under a larger ring-mean hoop stress. Its cause, from both EPs replayed through the same window mechanics
+(docs/benchmarks/ep_patch_stress.md): the patch's depth activates 0.64 s after the host tissue over it (0.1 D: 0.12
+s), and for that time the inner wall over the patch's whole width is compressed (-6 to -8 kPa of hoop stress against
+the host's -0.3 to -1.6), which the ring mean reads as a peak of its own after the host's. Not an edge artefact: the
+compression is a plateau, and cells of 0.5 and 0.25 cm around the tube move the peak 1.4-4 %; 6 EP layers through
+the wall move it 4.9 % (the map 26 %, in timing). So the disagreement with Appendix E is the model's, not the
+mesh's. `contractility`
 (conductivity_low's EP and the patch's contractility halved) at 60 s: Lame peak ratio 1.305 (1.333 over the 20 s run)
 and no Lame gap (a rise of 0.14 kPa), catheter peak ratio 1.043, the inner wall's largest inward displacement near the
 patch 0.587 cm against the healthy 0.618: halving the patch's contraction takes about half of conductivity_low's rise
