@@ -12,9 +12,9 @@ cm, each from its own cached 550 s warm-up at dt = 0.1 s) drive one mechanics ea
 section; the section reads the axial (healthy) wave in both, so only the window's u_s differs. Samples every 0.5 s
 (the default mesh over one 10 s period, the finer meshes over the reading's peak). Mechanics levels (all P2/P1,
 half window, margin 2.5 cm, 6 tetrahedral layers through the wall, 0.125 cm along z): the patch scenes' default
-(cells 8x longer around the tube than along it: 1 cm around), and 4x and 2x (0.5 and 0.25 cm around). Two more
-levels: `conductivity_low`'s EP on 6 layers through the wall and on 0.0625 cm cells (ep_window.py's
-`conductivity_low-h0.125-nr6` and `conductivity_low-h0.0625`, each its own warm-up) on the default mechanics: the EP
+(cells 8x longer around the tube than along it: 1 cm around), and 4x and 2x (0.5 and 0.25 cm around). Three more
+levels: `conductivity_low`'s EP on 6 and 8 layers through the wall and on 0.0625 cm cells (ep_window.py's
+`conductivity_low-h0.125-nr6`, `-h0.125-nr8` and `-h0.0625`, each its own warm-up) on the default mechanics: the EP
 mesh's share in the patch's lag. And on the default level `contractility` (conductivity_low's EP, the patch's
 contractility halved: other mechanics).
 
@@ -49,7 +49,7 @@ LEVELS = {"aspect8": {"aspect": 8.0, "times": PERIOD, "ep": "h0.125", "solver": 
           "aspect4": {"aspect": 4.0, "times": PEAK, "ep": "h0.125", "solver": {"solver": "matfree"}, "scenes": SCENES},
           "aspect2": {"aspect": 2.0, "times": PEAK, "ep": "h0.125", "solver": _MUMPS, "scenes": SCENES},
           **{f"aspect8-ep-{ep}": {"aspect": 8.0, "times": PERIOD, "ep": ep, "solver": {"solver": "matfree"},
-                                  "scenes": ("conductivity_low",)} for ep in ("h0.125-nr6", "h0.0625")}}
+                                  "scenes": ("conductivity_low",)} for ep in ("h0.125-nr6", "h0.125-nr8", "h0.0625")}}
 #: what each level's map is compared with: the finest mechanics mesh, or (an EP level) the default on the default EP
 AGAINST = {"aspect8": "aspect2", "aspect4": "aspect2", **{lv: "aspect8" for lv in LEVELS if "-ep-" in lv}}
 MESH = {"mesh_size": 0.125, "n_r": 6, "cell": "tetrahedron", "mirror": True}

@@ -45,7 +45,7 @@ HERE = Path(__file__).resolve().parent
 OUT = HERE / "ep_window_outputs"
 SCENE = "non_cellularized"
 #: level -> (mesh_size cm, n_r, margin cm past the patch's axial edges: one value or (proximal, distal))
-LEVELS = {"h0.25": (0.25, 4, 2.5), "h0.125": (0.125, 4, 2.5), "h0.125-nr6": (0.125, 6, 2.5),
+LEVELS = {"h0.25": (0.25, 4, 2.5), "h0.125": (0.125, 4, 2.5), "h0.125-nr6": (0.125, 6, 2.5), "h0.125-nr8": (0.125, 8, 2.5),
           "h0.0625": (0.0625, 4, 2.5), "h0.125-m5": (0.125, 4, 5.0), "h0.125-d10": (0.125, 4, (2.5, 10.0)),
           "h0.125-end": (0.125, 4, (2.5, 22.0)), "h0.125-end-p5": (0.125, 4, (5.0, 22.0))}
 #: the wake: mid-rim stations on the patch's centre line and the far side (180 degrees) past its distal edge (cm)
@@ -56,7 +56,7 @@ REFERENCE = "h0.0625"
 SCENE_LEVELS = {f"{sc}-h0.125": (sc, "h0.125") for sc in ("conductivity", "conductivity_low")}
 #: conductivity_low's patch on finer EP meshes (its patch's lag behind the host drives its Lame reading,
 #: benchmarks/ep_patch_stress.py): through the wall, and along and around
-SCENE_LEVELS.update({f"conductivity_low-{lv}": ("conductivity_low", lv) for lv in ("h0.125-nr6", "h0.0625")})
+SCENE_LEVELS.update({f"conductivity_low-{lv}": ("conductivity_low", lv) for lv in ("h0.125-nr6", "h0.125-nr8", "h0.0625")})
 #: each level's comparisons: (other level, what the difference measures)
 COMPARE = {"h0.25": [("h0.0625", "mesh")], "h0.125": [("h0.0625", "mesh"), ("h0.125-nr6", "layers"),
                                                       ("h0.125-m5", "margin"), ("h0.125-d10", "distal margin"),
