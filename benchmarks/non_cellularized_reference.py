@@ -14,7 +14,9 @@ it; the section reads the axial wave. Levels, one lever at a time from the patch
   layers, the half window);
 * `ep`: the EP refined, h0.0625 (ep_window.py's reference level);
 * `around`: and the mechanics' cells around halved (0.5 cm);
-* `reference`: and the mechanics' cells along z halved (0.0625 cm).
+* `reference`: and the mechanics' cells along z halved (0.0625 cm);
+* `ep-layers`: the default with the EP on 6 layers through the wall (ep_window.py's `h0.125-nr6`): the one lever
+  the reference does not refine (an EP of 0.0625 cm on 6 layers is past this session's CPU).
 
 Readings: the Lame reading at the 36 sensors (the window's rings inside it, the section outside), the catheter (the
 one-way lumen replayed on the ring-mean inner radius at 100 stations, patch_window_report.catheter) and the patch's
@@ -46,8 +48,10 @@ HALF = {"n_r": 6, "cell": "tetrahedron", "mirror": True}
 LEVELS = {"default": ("h0.125", {"mesh_size": 0.125, "aspect": 8.0, **HALF}),
           "ep": ("h0.0625", {"mesh_size": 0.125, "aspect": 8.0, **HALF}),
           "around": ("h0.0625", {"mesh_size": 0.125, "aspect": 4.0, **HALF}),
-          "reference": ("h0.0625", {"mesh_size": 0.0625, "aspect": 8.0, **HALF})}
-REFINED = {"default": "ep", "ep": "around", "around": "reference"}  # each level's next finer one
+          "reference": ("h0.0625", {"mesh_size": 0.0625, "aspect": 8.0, **HALF}),
+          "ep-layers": ("h0.125-nr6", {"mesh_size": 0.125, "aspect": 8.0, **HALF})}
+#: each level's neighbour: the next finer one (ep-layers: the default it refines, the lever the reference lacks)
+NEIGHBOUR = {"default": "ep", "ep": "around", "around": "reference", "ep-layers": "default"}
 RUNS = ("patch", "healthy")
 log = logging.getLogger("non_cellularized_reference")
 
@@ -154,7 +158,9 @@ def store_reference(ms: dict) -> None:
                                                       "patch_effect": _rel(v["effect"], m["effect"]),
                                                       "catheter_map": _rel(v["catheter"], m["catheter"]),
                                                       "peak_ratio": v["peak_ratio"] - m["peak_ratio"]}
-                                                  for k, v in ms.items() if k != "reference"},
+                                                  for k, v in ms.items() if k not in ("reference", "ep-layers")},
+            "not_refined": "the EP's layers through the wall (4, as the default's); the level ep-layers measures that "
+                           "lever on the default (docs/benchmarks/ep_window.md)",
             "dofs": m["dofs"], "ep_nodes": m["ep_nodes"], "warm_solve_s": m["solve_s"], "rss_gb": m["rss_gb"],
             "machine": machine()}
     (out / "provenance.json").write_text(json.dumps(prov, indent=1) + "\n")
@@ -168,14 +174,15 @@ def report() -> str:
     if "reference" in ms:
         store_reference(ms)
     rows = ["| level | EP | mechanics: along z, around (cm) | window dofs | warm solve (s) | Lame peak ratio | Lame gap (kPa) "
-            "| catheter peak ratio | against the next finer level: Lame map, patch effect, catheter map | against "
+            "| catheter peak ratio | against its neighbour level: Lame map, patch effect, catheter map | against "
             "the reference: Lame map, patch effect, catheter map |", "|---|---|---|---|---|---|---|---|---|---|"]
     ref = ms.get("reference")
     for lv, m in ms.items():
         ep_level, mesh = LEVELS[lv]
-        cmp = [(ms.get(REFINED.get(lv)), ""), (ref if lv != "reference" else None, "")]
+        cmp = [(ms.get(NEIGHBOUR.get(lv)), f" ({NEIGHBOUR.get(lv)})"),
+               (ref if lv not in ("reference", "ep-layers") else None, "")]
         cells = ["-" if o is None else f"{_rel(m['lame'], o['lame']):.2%}, {_rel(m['effect'], o['effect']):.1%}, "
-                 f"{_rel(m['catheter'], o['catheter']):.2%}" for o, _ in cmp]
+                 f"{_rel(m['catheter'], o['catheter']):.2%}{name}" for o, name in cmp]
         rows.append(f"| {lv} | {ep_level} | {mesh['mesh_size']:g}, {mesh['mesh_size'] * mesh['aspect']:g} | {m['dofs']} "
                     f"| {m['solve_s']:.1f} | {m['peak_ratio']:.3f} | {m['gap_depth']:.4f} at {m['gap_z']:.1f} "
                     f"| {m['catheter_peak_ratio']:.3f} | {cells[0]} | {cells[1]} |")
