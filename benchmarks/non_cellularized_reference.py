@@ -13,10 +13,11 @@ it; the section reads the axial wave. Levels, one lever at a time from the patch
 * `default`: the EP h0.125 (0.125 cm, 4 layers), the mechanics `layers6-half` (0.125 cm along z, 1 cm around, 6
   layers, the half window);
 * `ep`: the EP refined, h0.0625 (ep_window.py's reference level);
-* `around`: and the mechanics' cells around halved (0.5 cm);
-* `reference`: and the mechanics' cells along z halved (0.0625 cm);
-* `ep-layers`: the default with the EP on 6 layers through the wall (ep_window.py's `h0.125-nr6`): the one lever
-  the reference does not refine (an EP of 0.0625 cm on 6 layers is past this session's CPU).
+* `around`: and the mechanics' cells around halved (0.5 cm): the reference, stored;
+* `along`: `ep` with the mechanics' cells along z halved (0.0625 cm) instead, and `ep-layers`: the default with the
+  EP on 6 layers through the wall (ep_window.py's `h0.125-nr6`): the two levers the reference does not refine, each
+  measured on its own (a level refined along z and around, 0.56 M dofs, diverges from rest with the matfree solve
+  and takes ~1 min a MUMPS solve here; an EP of 0.0625 cm on 6 layers needs its own hour of warm-up).
 
 Readings: the Lame reading at the 36 sensors (the window's rings inside it, the section outside), the catheter (the
 one-way lumen replayed on the ring-mean inner radius at 100 stations, patch_window_report.catheter) and the patch's
@@ -48,10 +49,14 @@ HALF = {"n_r": 6, "cell": "tetrahedron", "mirror": True}
 LEVELS = {"default": ("h0.125", {"mesh_size": 0.125, "aspect": 8.0, **HALF}),
           "ep": ("h0.0625", {"mesh_size": 0.125, "aspect": 8.0, **HALF}),
           "around": ("h0.0625", {"mesh_size": 0.125, "aspect": 4.0, **HALF}),
-          "reference": ("h0.0625", {"mesh_size": 0.0625, "aspect": 8.0, **HALF}),
+          "along": ("h0.0625", {"mesh_size": 0.0625, "aspect": 16.0, **HALF}),
           "ep-layers": ("h0.125-nr6", {"mesh_size": 0.125, "aspect": 8.0, **HALF})}
-#: each level's neighbour: the next finer one (ep-layers: the default it refines, the lever the reference lacks)
-NEIGHBOUR = {"default": "ep", "ep": "around", "around": "reference", "ep-layers": "default"}
+#: the level stored as the reference: the finest that runs (refined along z as well, 0.56 M dofs, the matfree solve
+#: diverges from rest, and MUMPS takes ~1 min a solve here: past this session's CPU)
+REFERENCE = "around"
+#: each level's neighbour: the next finer one; along and ep-layers: the level they refine by the lever the reference
+#: does not (the mechanics' cells along z, the EP's layers)
+NEIGHBOUR = {"default": "ep", "ep": "around", "along": "ep", "ep-layers": "default"}
 RUNS = ("patch", "healthy")
 log = logging.getLogger("non_cellularized_reference")
 
@@ -136,17 +141,17 @@ def metrics(level: str) -> dict | None:
 
 def store_reference(ms: dict) -> None:
     """benchmarks/reference/non_cellularized_window/: the reference level as read, with provenance and the
-    differences of each coarser level from it."""
+    differences of each other level from it."""
     from report import machine
 
-    m = ms["reference"]
+    m = ms[REFERENCE]
     out = HERE / "reference" / f"{SCENE}_window"
     out.mkdir(parents=True, exist_ok=True)
     head = "t," + ",".join(f"p_{i + 1}" for i in range(m["lame"].shape[1]))
     for name in ("lame", "lame_healthy", "catheter", "catheter_healthy"):
         np.savetxt(out / f"hrm_{name}.csv", np.column_stack([m["t"], m[name]]), delimiter=",", header=head, comments="",
                    fmt="%.6g")
-    ep_level, mesh = LEVELS["reference"]
+    ep_level, mesh = LEVELS[REFERENCE]
     prov = {"scene": SCENE, "command": "python benchmarks/non_cellularized_reference.py",
             "ep": f"benchmarks/ep_window.py's level {ep_level} (550 s warm-up, dt = {DT} s, the half window, margin {MARGIN} cm)",
             "mechanics": mesh, "solver": "matfree", "window_margin_cm": MARGIN,
@@ -158,9 +163,10 @@ def store_reference(ms: dict) -> None:
                                                       "patch_effect": _rel(v["effect"], m["effect"]),
                                                       "catheter_map": _rel(v["catheter"], m["catheter"]),
                                                       "peak_ratio": v["peak_ratio"] - m["peak_ratio"]}
-                                                  for k, v in ms.items() if k not in ("reference", "ep-layers")},
-            "not_refined": "the EP's layers through the wall (4, as the default's); the level ep-layers measures that "
-                           "lever on the default (docs/benchmarks/ep_window.md)",
+                                                  for k, v in ms.items() if k != REFERENCE},
+            "level": REFERENCE,
+            "not_refined": "the mechanics' cells along z (0.125 cm) and the EP's layers through the wall (4), as the "
+                           "default's: the levels along and ep-layers measure each (their rows above)",
             "dofs": m["dofs"], "ep_nodes": m["ep_nodes"], "warm_solve_s": m["solve_s"], "rss_gb": m["rss_gb"],
             "machine": machine()}
     (out / "provenance.json").write_text(json.dumps(prov, indent=1) + "\n")
@@ -171,16 +177,16 @@ def report() -> str:
     ms = {lv: m for lv in LEVELS if (m := metrics(lv)) is not None}
     if not ms:
         return ""
-    if "reference" in ms:
+    if REFERENCE in ms:
         store_reference(ms)
     rows = ["| level | EP | mechanics: along z, around (cm) | window dofs | warm solve (s) | Lame peak ratio | Lame gap (kPa) "
             "| catheter peak ratio | against its neighbour level: Lame map, patch effect, catheter map | against "
             "the reference: Lame map, patch effect, catheter map |", "|---|---|---|---|---|---|---|---|---|---|"]
-    ref = ms.get("reference")
+    ref = ms.get(REFERENCE)
     for lv, m in ms.items():
         ep_level, mesh = LEVELS[lv]
         cmp = [(ms.get(NEIGHBOUR.get(lv)), f" ({NEIGHBOUR.get(lv)})"),
-               (ref if lv not in ("reference", "ep-layers") else None, "")]
+               (ref if lv != REFERENCE else None, "")]
         cells = ["-" if o is None else f"{_rel(m['lame'], o['lame']):.2%}, {_rel(m['effect'], o['effect']):.1%}, "
                  f"{_rel(m['catheter'], o['catheter']):.2%}{name}" for o, name in cmp]
         rows.append(f"| {lv} | {ep_level} | {mesh['mesh_size']:g}, {mesh['mesh_size'] * mesh['aspect']:g} | {m['dofs']} "
