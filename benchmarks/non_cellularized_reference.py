@@ -13,11 +13,12 @@ it; the section reads the axial wave. Levels, one lever at a time from the patch
 * `default`: the EP h0.125 (0.125 cm, 4 layers), the mechanics `layers6-half` (0.125 cm along z, 1 cm around, 6
   layers, the half window);
 * `ep`: the EP refined, h0.0625 (ep_window.py's reference level);
-* `around`: and the mechanics' cells around halved (0.5 cm): the reference, stored;
+* `around`: and the mechanics' cells around halved (0.5 cm), `around2`: halved again (0.25 cm, 0.52 M dofs): the
+  reference, stored;
 * `along`: `ep` with the mechanics' cells along z halved (0.0625 cm) instead, and `ep-layers`: the default with the
   EP on 6 layers through the wall (ep_window.py's `h0.125-nr6`): the two levers the reference does not refine, each
-  measured on its own (a level refined along z and around, 0.56 M dofs, diverges from rest with the matfree solve
-  and takes ~1 min a MUMPS solve here; an EP of 0.0625 cm on 6 layers needs its own hour of warm-up).
+  measured on its own (a level refined along z and 0.25 cm around, ~1 M dofs, is past MUMPS on 24 GB; an EP of
+  0.0625 cm on 6 layers needs its own hour of warm-up).
 
 Readings: the Lame reading at the 36 sensors (the window's rings inside it, the section outside), the catheter (the
 one-way lumen replayed on the ring-mean inner radius at 100 stations, patch_window_report.catheter) and the patch's
@@ -49,14 +50,17 @@ HALF = {"n_r": 6, "cell": "tetrahedron", "mirror": True}
 LEVELS = {"default": ("h0.125", {"mesh_size": 0.125, "aspect": 8.0, **HALF}),
           "ep": ("h0.0625", {"mesh_size": 0.125, "aspect": 8.0, **HALF}),
           "around": ("h0.0625", {"mesh_size": 0.125, "aspect": 4.0, **HALF}),
+          "around2": ("h0.0625", {"mesh_size": 0.125, "aspect": 2.0, **HALF}),
           "along": ("h0.0625", {"mesh_size": 0.0625, "aspect": 16.0, **HALF}),
           "ep-layers": ("h0.125-nr6", {"mesh_size": 0.125, "aspect": 8.0, **HALF})}
-#: the level stored as the reference: the finest that runs (refined along z as well, 0.56 M dofs, the matfree solve
-#: diverges from rest, and MUMPS takes ~1 min a solve here: past this session's CPU)
-REFERENCE = "around"
+#: the level stored as the reference: the finest that ran (refined along z as well, ~1 M dofs: past MUMPS on 24 GB)
+REFERENCE = "around2"
+#: a level's solver keywords: at ~0.5 M dofs MUMPS needs its workspace at its estimate + 40 % (patch_window.py's
+#: SOLVER_KW; the default + 200 % fails to allocate, which the matfree Newton reports as DIVERGED_LINEAR_SOLVE)
+SOLVER_KW = {"around2": {"petsc_options": {"mat_mumps_icntl_14": 40}}}
 #: each level's neighbour: the next finer one; along and ep-layers: the level they refine by the lever the reference
 #: does not (the mechanics' cells along z, the EP's layers)
-NEIGHBOUR = {"default": "ep", "ep": "around", "along": "ep", "ep-layers": "default"}
+NEIGHBOUR = {"default": "ep", "ep": "around", "around": "around2", "along": "ep", "ep-layers": "default"}
 RUNS = ("patch", "healthy")
 log = logging.getLogger("non_cellularized_reference")
 
@@ -87,7 +91,8 @@ def run(level: str, which: str) -> None:
     ep = WindowEP({**scene.ep.values, "dt": DT}, patch, window=window, mesh_size=h, n_r=n_r, mirror=True, warmup=WARMUP)
     mech = scene if which == "patch" else scenes.load(SCENE, {**solver, "patch": {"patch_enabled": False}})
     z_s, z_l = sensor_z(50.0), cell_centres(50.0, STATIONS)
-    sw = SectionWindow(mech.mechanics_params(), patch, window=window, sensor_z=np.concatenate([z_s, z_l]), **mesh)
+    sw = SectionWindow(mech.mechanics_params(), patch, window=window, sensor_z=np.concatenate([z_s, z_l]), **mesh,
+                       **SOLVER_KW.get(level, {}))
     u_s_window = ep.sampler(sw.x_window)
     n = z_s.size
     rows, times, t_ep = [], [], []
