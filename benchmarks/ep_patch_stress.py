@@ -51,7 +51,8 @@ LEVELS = {"aspect8": {"aspect": 8.0, "times": PERIOD, "ep": "h0.125", "solver": 
           **{f"aspect8-ep-{ep}": {"aspect": 8.0, "times": PERIOD, "ep": ep, "solver": {"solver": "matfree"},
                                   "scenes": ("conductivity_low",)} for ep in ("h0.125-nr6", "h0.125-nr8", "h0.0625")}}
 #: what each level's map is compared with: the finest mechanics mesh, or (an EP level) the default on the default EP
-AGAINST = {"aspect8": "aspect2", "aspect4": "aspect2", **{lv: "aspect8" for lv in LEVELS if "-ep-" in lv}}
+AGAINST = {"aspect8": "aspect2", "aspect4": "aspect2", **{lv: "aspect8" for lv in LEVELS if "-ep-" in lv},
+           "aspect8-ep-h0.125-nr6": "aspect8-ep-h0.125-nr8"}
 MESH = {"mesh_size": 0.125, "n_r": 6, "cell": "tetrahedron", "mirror": True}
 log = logging.getLogger("ep_patch_stress")
 
@@ -227,9 +228,15 @@ READING = """**Reading.**
   reads 0.509 kPa: half the rise above conductivity's (0.12 of 0.25 kPa), as in the twin (Lame peak ratio 1.31
   against 1.78). So the compression comes with the patch's own active strain, through its thickness, not only with
   the host's pull.
-* *The EP mesh is the larger lever.* 6 EP layers through the wall (4 by default) lengthen the patch's lag (0.94 s
-  against 0.84 s at mid-patch over the centre, ep_window.md) and read 0.604 kPa (-4.9 %); they move the Lame map
-  near the patch 25.7 %, mostly in timing: the largest error left in this reading.
+* *The EP's layers through the wall are the larger lever.* With 6 and 8 EP layers (4 by default) the patch's lag
+  at mid-patch over the centre is 0.94 and 0.95 s (0.84 s on 4, ep_window.md) and the peak reads 0.604 and 0.597
+  kPa (-4.9 % and -6.0 %: converging, 1.2 % between 6 and 8). The Lame map near the patch moves 30.6 % from 4 to 8
+  layers, mostly in timing, and 5.1 % from 6 to 8. The EP's cells along and around (0.0625 cm against 0.125) move
+  the peak 0.3 % and the map 1.5 %. So the largest error left in this reading is the window EP's 4 layers (the
+  scenes' default, `[ep] window_layers`): 31 % of the map near the patch, 6 % of its peak; 6 layers would bring it
+  to ~5 % with 1.4x the window EP's nodes (7 node layers against 5; the stored EP step times ran under different
+  loads and give no ratio), a small share of a twin step, which the mechanics dominates (~7 s). Not changed here:
+  each scene's default needs its own 550 s warm-up at dt = 0.025 s on 6 layers first.
 * *Against the paper.* Appendix E: no significant difference between D^p = 0.1 D and 0.01 D. Our catheter agrees
   (peak ratio 1.029 against 1.025); our Lame reading does not, and the difference is the model's (a resolved
   response to a resolved lag), not the discretisation's. Nothing tuned."""
