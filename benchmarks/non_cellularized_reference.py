@@ -13,8 +13,8 @@ it; the section reads the axial wave. Levels, one lever at a time from the patch
 * `default`: the EP h0.125 (0.125 cm, 4 layers), the mechanics `layers6-half` (0.125 cm along z, 1 cm around, 6
   layers, the half window);
 * `ep`: the EP refined, h0.0625 (ep_window.py's reference level);
-* `around`: and the mechanics' cells around halved (0.5 cm), `around2`: halved again (0.25 cm, 0.52 M dofs): the
-  reference, stored;
+* `around`: and the mechanics' cells around halved (0.5 cm): the reference, stored; `around2`: halved again (0.25
+  cm, 0.52 M dofs), its self-convergence check (the patch run only, with `around`'s healthy twin);
 * `along`: `ep` with the mechanics' cells along z halved (0.0625 cm) instead, and `ep-layers`: the default with the
   EP on 6 layers through the wall (ep_window.py's `h0.125-nr6`): the two levers the reference does not refine, each
   measured on its own (a level refined along z and 0.25 cm around, ~1 M dofs, is past MUMPS on 24 GB; an EP of
@@ -53,8 +53,13 @@ LEVELS = {"default": ("h0.125", {"mesh_size": 0.125, "aspect": 8.0, **HALF}),
           "around2": ("h0.0625", {"mesh_size": 0.125, "aspect": 2.0, **HALF}),
           "along": ("h0.0625", {"mesh_size": 0.0625, "aspect": 16.0, **HALF}),
           "ep-layers": ("h0.125-nr6", {"mesh_size": 0.125, "aspect": 8.0, **HALF})}
-#: the level stored as the reference: the finest that ran (refined along z as well, ~1 M dofs: past MUMPS on 24 GB)
-REFERENCE = "around2"
+#: the level stored as the reference: the finest with both runs (refined along z as well, ~1 M dofs: past MUMPS on
+#: 24 GB)
+REFERENCE = "around"
+#: around2 runs its patch run first (its healthy twin when the CPU allows); without its twin its patch effect takes
+#: around's, whose own change from 1 to 0.5 cm around the report states (the healthy twin is near axisymmetric)
+RUNS_OF = {"around2": ("patch",)}
+HEALTHY_OF = {"around2": "around"}
 #: a level's solver keywords: at ~0.5 M dofs MUMPS needs its workspace at its estimate + 40 % (patch_window.py's
 #: SOLVER_KW; the default + 200 % fails to allocate, which the matfree Newton reports as DIVERGED_LINEAR_SOLVE)
 SOLVER_KW = {"around2": {"petsc_options": {"mat_mumps_icntl_14": 40}}}
@@ -130,9 +135,11 @@ def metrics(level: str) -> dict | None:
     from colontwin.manometry.lame import lame_pressure
     from colontwin.manometry.patch_effect import patch_effect
 
-    if not all(_path(level, r).exists() for r in RUNS):
+    own = _path(level, "healthy")
+    paths = _path(level, "patch"), own if own.exists() else _path(HEALTHY_OF.get(level, level), "healthy")
+    if not all(p.exists() for p in paths):
         return None
-    run, ref = (dict(np.load(_path(level, r))) for r in RUNS)
+    run, ref = (dict(np.load(p)) for p in paths)
     patch = scenes.load(SCENE).patch_spec()
     lame, lame_h = (lame_pressure(x["sigma"], x["ri"], x["ro"]) for x in (run, ref))
     cath, cath_h = catheter(run, SCENE), catheter(ref, SCENE)
@@ -197,11 +204,19 @@ def report() -> str:
         rows.append(f"| {lv} | {ep_level} | {mesh['mesh_size']:g}, {mesh['mesh_size'] * mesh['aspect']:g} | {m['dofs']} "
                     f"| {m['solve_s']:.1f} | {m['peak_ratio']:.3f} | {m['gap_depth']:.4f} at {m['gap_z']:.1f} "
                     f"| {m['catheter_peak_ratio']:.3f} | {cells[0]} | {cells[1]} |")
+    twin = ""
+    if "around2" in ms and not _path("around2", "healthy").exists() and "ep" in ms and "around" in ms:
+        h_ep, h_ar = ms["ep"]["lame_healthy"], ms["around"]["lame_healthy"]
+        twin = (f"The healthy twin's own Lame map moves {_rel(h_ep, h_ar):.2%} from 1 to 0.5 cm around (ep -> around), "
+                f"{np.linalg.norm(h_ep - h_ar) / np.linalg.norm(ms['around']['effect']):.1%} of the norm of around's "
+                "patch effect: the size of what around2's effect carries for taking around's twin.")
     return f"""## `non_cellularized`'s patch reference (`benchmarks/non_cellularized_reference.py`)
 
 {(chr(10) * 2).join(__doc__.split(chr(10) + chr(10))[2:4]).strip()}
 
 {chr(10).join(rows)}
+
+{twin}
 """
 
 
@@ -217,7 +232,7 @@ def main(argv=None) -> None:
         return run(*a.variant)
     if a.only in (None, "run"):
         for lv in a.levels:
-            for r in RUNS:
+            for r in RUNS_OF.get(lv, RUNS):
                 if not _path(lv, r).exists():
                     subprocess.run([sys.executable, __file__, "--variant", lv, r], check=True)
     if a.only in (None, "report"):
