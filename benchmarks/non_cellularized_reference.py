@@ -179,6 +179,11 @@ def store_reference(ms: dict) -> None:
             "level": REFERENCE,
             "not_refined": "the mechanics' cells along z (0.125 cm) and the EP's layers through the wall (4), as the "
                            "default's: the levels along and ep-layers measure each (their rows above)",
+            "levels": {k: {"ep": e, **mesh_k} for k, (e, mesh_k) in LEVELS.items()},
+            #: the twin's configuration of the level 'default' (what a run of the scene at it states, through
+            #: src/colontwin/coupling/window_front.json, written by benchmarks/patch_window.py --only report)
+            "default_window": {"window_cells": 6, "window_mesh_size": 0.125, "window_aspect": 8.0,
+                               "window_margin": MARGIN, "section_cells": 4, "cell": "tetrahedron", "window_mirror": True},
             "dofs": m["dofs"], "ep_nodes": m["ep_nodes"], "warm_solve_s": m["solve_s"], "rss_gb": m["rss_gb"],
             "machine": machine()}
     (out / "provenance.json").write_text(json.dumps(prov, indent=1) + "\n")

@@ -131,6 +131,7 @@ def window_front(all_ms: dict) -> None:
                          "lame_rel_l2": _rel(m["lame"], ref["lame"]), "catheter_rel_l2": _rel(m["catheter"], ref["catheter"]),
                          "patch_effect_rel_l2": _rel(m["effect"], ref["effect"]), "p_centre_ratio_rel": abs(p_ratio),
                          "warm_solve_s": m["solve_s"], "dofs": m["dofs"], "rss_gb": m["rss_gb"]})
+    rows += _ep_patch_rows()
     section = np.load(OUT / f"{SECTION}.npz")
     lame_sec, cath_sec = lame_pressure(section["sigma"], section["ri"], section["ro"]), catheter(section, next(iter(SCENES)))
     healthy = []
@@ -157,6 +158,27 @@ def window_front(all_ms: dict) -> None:
            "rows": rows, "healthy": healthy}
     path = HERE.parent / "src" / "colontwin" / "coupling" / "window_front.json"
     path.write_text(json.dumps(out, indent=1) + "\n")
+
+
+def _ep_patch_rows() -> list[dict]:
+    """The EP patch scenes' rows: each stored reference of a scene outside SCENES (benchmarks/reference/<scene>_window,
+    e.g. benchmarks/non_cellularized_reference.py's) with the difference of its 'default' level from it."""
+    rows = []
+    for path in sorted((HERE / "reference").glob("*_window/provenance.json")):
+        prov = json.loads(path.read_text())
+        default = prov.get("relative_l2_against_the_reference", {}).get("default")
+        if prov["scene"] in SCENES or default is None or "default_window" not in prov:
+            continue
+        rows.append({"scene": prov["scene"], "level": "default", **prov["default_window"],
+                     "lame_rel_l2": default["lame_map"], "catheter_rel_l2": default["catheter_map"],
+                     "patch_effect_rel_l2": default["patch_effect"], "p_centre_ratio_rel": None,
+                     "against": f"benchmarks/reference/{path.parent.name} ({prov['level']}: {prov['mechanics']}, the EP "
+                                f"{prov['ep']})",
+                     "covers": f"the scene's default (the window EP h0.125, the mechanics layers6-half) against its "
+                               f"reference over {prov['samples']}, one-way: the EP's and the mechanics' meshes; not H, "
+                               f"the EP's time step, the lumen's load or the start-up; the reference does not refine "
+                               f"{prov.get('not_refined')}"})
+    return rows
 
 
 def _window_keys(level: str) -> dict:

@@ -6,6 +6,8 @@ ColonEP state rolls back exactly."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import dolfinx_solver  # noqa: F401
 
 import numpy as np
@@ -177,6 +179,12 @@ def test_a_window_ep_run_states_the_window_ep_front():
     assert other["level"] is None and "not measured" in other["note"]
     stiff = expected_error(scenes.resolve_plan(scenes.load("stiff_patch"), "quick").configuration, "stiff_patch")
     assert "ep_window" not in stiff and "section_rule" not in stiff  # the axial EP: no wave varying in the angle
+    # the mechanics: non_cellularized's own row, its default against its stored patch reference
+    mech = expected_error(plan.configuration, "non_cellularized")
+    prov = json.loads((Path(__file__).parents[1] / "benchmarks" / "reference" / "non_cellularized_window"
+                       / "provenance.json").read_text())
+    assert mech["variant"] == "default" and "non_cellularized_window" in mech["against"] and "not H" in mech["covers"]
+    assert mech["patch_effect_rel_l2"] == prov["relative_l2_against_the_reference"]["default"]["patch_effect"] > 0
     rule = expected_error(plan.configuration, "non_cellularized")["section_rule"]
     assert rule == json.loads(SECTION_RULE.read_text()) and "3-D window" in rule["covers"]
     # the stored measurement: the floor (a uniform u_s) below the rule's error, below the earlier rule's

@@ -107,6 +107,8 @@ def _window_front_error(config: Mapping[str, Any], scene: str, path: Path) -> di
     if rows:
         out.update({k: rows[0][k] for k in ("lame_rel_l2", "catheter_rel_l2", "patch_effect_rel_l2",
                                               "p_centre_ratio_rel")})
+        if rows[0].get("against"):  # an EP patch scene's row: its own reference (and what that does not refine)
+            out["against"], out["covers"] = rows[0]["against"], rows[0]["covers"]
     else:
         out["note"] = (f"the patch front has no row of {scene}; its scenes at this window: "
                        f"{sorted({r['scene'] for r in same}) or 'none'}")
