@@ -18,7 +18,8 @@ it; the section reads the axial wave. Levels, one lever at a time from the patch
 * `along`: `ep` with the mechanics' cells along z halved (0.0625 cm) instead, and `ep-layers`: the default with the
   EP on 6 layers through the wall (ep_window.py's `h0.125-nr6`): the two levers the reference does not refine, each
   measured on its own (a level refined along z and 0.25 cm around, ~1 M dofs, is past MUMPS on 24 GB; an EP of
-  0.0625 cm on 6 layers needs its own hour of warm-up).
+  0.0625 cm on 6 layers needs its own hour of warm-up);
+* `default-around`: the default with 0.5 cm cells around (the candidate default of the EP patch scenes).
 
 Readings: the Lame reading at the 36 sensors (the window's rings inside it, the section outside), the catheter (the
 one-way lumen replayed on the ring-mean inner radius at 100 stations, patch_window_report.catheter) and the patch's
@@ -52,7 +53,8 @@ LEVELS = {"default": ("h0.125", {"mesh_size": 0.125, "aspect": 8.0, **HALF}),
           "around": ("h0.0625", {"mesh_size": 0.125, "aspect": 4.0, **HALF}),
           "around2": ("h0.0625", {"mesh_size": 0.125, "aspect": 2.0, **HALF}),
           "along": ("h0.0625", {"mesh_size": 0.0625, "aspect": 16.0, **HALF}),
-          "ep-layers": ("h0.125-nr6", {"mesh_size": 0.125, "aspect": 8.0, **HALF})}
+          "ep-layers": ("h0.125-nr6", {"mesh_size": 0.125, "aspect": 8.0, **HALF}),
+          "default-around": ("h0.125", {"mesh_size": 0.125, "aspect": 4.0, **HALF})}
 #: the level stored as the reference: the finest with both runs (refined along z as well, ~1 M dofs: past MUMPS on
 #: 24 GB)
 REFERENCE = "around"
@@ -65,7 +67,8 @@ HEALTHY_OF = {"around2": "around"}
 SOLVER_KW = {"around2": {"petsc_options": {"mat_mumps_icntl_14": 40}}}
 #: each level's neighbour: the next finer one; along and ep-layers: the level they refine by the lever the reference
 #: does not (the mechanics' cells along z, the EP's layers)
-NEIGHBOUR = {"default": "ep", "ep": "around", "around": "around2", "along": "ep", "ep-layers": "default"}
+NEIGHBOUR = {"default": "ep", "ep": "around", "around": "around2", "along": "ep", "ep-layers": "default",
+             "default-around": "default"}
 RUNS = ("patch", "healthy")
 log = logging.getLogger("non_cellularized_reference")
 
@@ -178,7 +181,7 @@ def store_reference(ms: dict) -> None:
                                                   for k, v in ms.items() if k != REFERENCE},
             "level": REFERENCE,
             "not_refined": "the mechanics' cells along z (0.125 cm) and the EP's layers through the wall (4), as the "
-                           "default's: the levels along and ep-layers measure each (their rows above)",
+                           "default's: the levels along and ep-layers measure each (docs/benchmarks/ep_window.md)",
             "levels": {k: {"ep": e, **mesh_k} for k, (e, mesh_k) in LEVELS.items()},
             #: the twin's configuration of the level 'default' (what a run of the scene at it states, through
             #: src/colontwin/coupling/window_front.json, written by benchmarks/patch_window.py --only report)
