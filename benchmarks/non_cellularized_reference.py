@@ -13,12 +13,12 @@ it; the section reads the axial wave. Levels, one lever at a time from the patch
 * `default`: the EP h0.125 (0.125 cm, 4 layers), the mechanics `layers6-half` (0.125 cm along z, 1 cm around, 6
   layers, the half window);
 * `ep`: the EP refined, h0.0625 (ep_window.py's reference level);
-* `around`: and the mechanics' cells around halved (0.5 cm): the reference, stored; `around2`: halved again (0.25
-  cm, 0.52 M dofs), its self-convergence check (the patch run only, with `around`'s healthy twin);
-* `along`: `ep` with the mechanics' cells along z halved (0.0625 cm) instead, and `ep-layers`: the default with the
-  EP on 6 layers through the wall (ep_window.py's `h0.125-nr6`): the two levers the reference does not refine, each
-  measured on its own (a level refined along z and 0.25 cm around, ~1 M dofs, is past MUMPS on 24 GB; an EP of
-  0.0625 cm on 6 layers needs its own hour of warm-up);
+* `around`: and the mechanics' cells around halved (0.5 cm); `along`: `ep` with the cells along z halved (0.0625 cm)
+  instead;
+* `fine`: both (0.0625 cm along z, 0.5 cm around, 0.56 M dofs, MUMPS' workspace +40 %): the reference, stored (while
+  it has not run, `around`); `around` and `along` are its neighbours one lever coarser;
+* `ep-layers`: the default with the EP on 6 layers through the wall (ep_window.py's `h0.125-nr6`): the lever no
+  level here refines on the finer EP (an EP of 0.0625 cm on 6 layers needs its own hour of warm-up);
 * `default-around`: the default with 0.5 cm cells around (the candidate default of the EP patch scenes).
 
 Readings: the Lame reading at the 36 sensors (the window's rings inside it, the section outside), the catheter (the
@@ -51,23 +51,18 @@ HALF = {"n_r": 6, "cell": "tetrahedron", "mirror": True}
 LEVELS = {"default": ("h0.125", {"mesh_size": 0.125, "aspect": 8.0, **HALF}),
           "ep": ("h0.0625", {"mesh_size": 0.125, "aspect": 8.0, **HALF}),
           "around": ("h0.0625", {"mesh_size": 0.125, "aspect": 4.0, **HALF}),
-          "around2": ("h0.0625", {"mesh_size": 0.125, "aspect": 2.0, **HALF}),
+          "fine": ("h0.0625", {"mesh_size": 0.0625, "aspect": 8.0, **HALF}),
           "along": ("h0.0625", {"mesh_size": 0.0625, "aspect": 16.0, **HALF}),
           "ep-layers": ("h0.125-nr6", {"mesh_size": 0.125, "aspect": 8.0, **HALF}),
           "default-around": ("h0.125", {"mesh_size": 0.125, "aspect": 4.0, **HALF})}
-#: the level stored as the reference: the finest with both runs (refined along z as well, ~1 M dofs: past MUMPS on
-#: 24 GB)
-REFERENCE = "around"
-#: around2 runs its patch run first (its healthy twin when the CPU allows); without its twin its patch effect takes
-#: around's, whose own change from 1 to 0.5 cm around the report states (the healthy twin is near axisymmetric)
-RUNS_OF = {"around2": ("patch",)}
-HEALTHY_OF = {"around2": "around"}
+#: the levels stored as the reference, the first that ran (fine: refined in the EP, along z and around)
+REFERENCES = ("fine", "around")
 #: a level's solver keywords: at ~0.5 M dofs MUMPS needs its workspace at its estimate + 40 % (patch_window.py's
 #: SOLVER_KW; the default + 200 % fails to allocate, which the matfree Newton reports as DIVERGED_LINEAR_SOLVE)
-SOLVER_KW = {"around2": {"petsc_options": {"mat_mumps_icntl_14": 40}}}
+SOLVER_KW = {"fine": {"petsc_options": {"mat_mumps_icntl_14": 40}}}
 #: each level's neighbour: the next finer one; along and ep-layers: the level they refine by the lever the reference
 #: does not (the mechanics' cells along z, the EP's layers)
-NEIGHBOUR = {"default": "ep", "ep": "around", "around": "around2", "along": "ep", "ep-layers": "default",
+NEIGHBOUR = {"default": "ep", "ep": "around", "around": "fine", "along": "fine", "ep-layers": "default",
              "default-around": "default"}
 RUNS = ("patch", "healthy")
 log = logging.getLogger("non_cellularized_reference")
@@ -138,11 +133,9 @@ def metrics(level: str) -> dict | None:
     from colontwin.manometry.lame import lame_pressure
     from colontwin.manometry.patch_effect import patch_effect
 
-    own = _path(level, "healthy")
-    paths = _path(level, "patch"), own if own.exists() else _path(HEALTHY_OF.get(level, level), "healthy")
-    if not all(p.exists() for p in paths):
+    if not all(_path(level, r).exists() for r in RUNS):
         return None
-    run, ref = (dict(np.load(p)) for p in paths)
+    run, ref = (dict(np.load(_path(level, r))) for r in RUNS)
     patch = scenes.load(SCENE).patch_spec()
     lame, lame_h = (lame_pressure(x["sigma"], x["ri"], x["ro"]) for x in (run, ref))
     cath, cath_h = catheter(run, SCENE), catheter(ref, SCENE)
@@ -154,19 +147,19 @@ def metrics(level: str) -> dict | None:
             "solve_s": float(np.median(run["times"][1:])), "rss_gb": float(max(run["rss_gb"], ref["rss_gb"]))}
 
 
-def store_reference(ms: dict) -> None:
+def store_reference(ms: dict, reference: str) -> None:
     """benchmarks/reference/non_cellularized_window/: the reference level as read, with provenance and the
     differences of each other level from it."""
     from report import machine
 
-    m = ms[REFERENCE]
+    m = ms[reference]
     out = HERE / "reference" / f"{SCENE}_window"
     out.mkdir(parents=True, exist_ok=True)
     head = "t," + ",".join(f"p_{i + 1}" for i in range(m["lame"].shape[1]))
     for name in ("lame", "lame_healthy", "catheter", "catheter_healthy"):
         np.savetxt(out / f"hrm_{name}.csv", np.column_stack([m["t"], m[name]]), delimiter=",", header=head, comments="",
                    fmt="%.6g")
-    ep_level, mesh = LEVELS[REFERENCE]
+    ep_level, mesh = LEVELS[reference]
     prov = {"scene": SCENE, "command": "python benchmarks/non_cellularized_reference.py",
             "ep": f"benchmarks/ep_window.py's level {ep_level} (550 s warm-up, dt = {DT} s, the half window, margin {MARGIN} cm)",
             "mechanics": mesh, "solver": "matfree", "window_margin_cm": MARGIN,
@@ -178,10 +171,10 @@ def store_reference(ms: dict) -> None:
                                                       "patch_effect": _rel(v["effect"], m["effect"]),
                                                       "catheter_map": _rel(v["catheter"], m["catheter"]),
                                                       "peak_ratio": v["peak_ratio"] - m["peak_ratio"]}
-                                                  for k, v in ms.items() if k != REFERENCE},
-            "level": REFERENCE,
-            "not_refined": "the mechanics' cells along z (0.125 cm) and the EP's layers through the wall (4), as the "
-                           "default's: the levels along and ep-layers measure each (docs/benchmarks/ep_window.md)",
+                                                  for k, v in ms.items() if k != reference},
+            "level": reference,
+            "not_refined": "the EP's layers through the wall (4, as the default's): the level ep-layers measures that "
+                           "lever on the default (docs/benchmarks/ep_window.md)",
             "levels": {k: {"ep": e, **mesh_k} for k, (e, mesh_k) in LEVELS.items()},
             #: the twin's configuration of the level 'default' (what a run of the scene at it states, through
             #: src/colontwin/coupling/window_front.json, written by benchmarks/patch_window.py --only report)
@@ -197,34 +190,27 @@ def report() -> str:
     ms = {lv: m for lv in LEVELS if (m := metrics(lv)) is not None}
     if not ms:
         return ""
-    if REFERENCE in ms:
-        store_reference(ms)
+    reference = next((k for k in REFERENCES if k in ms), None)
+    if reference is not None:
+        store_reference(ms, reference)
     rows = ["| level | EP | mechanics: along z, around (cm) | window dofs | warm solve (s) | Lame peak ratio | Lame gap (kPa) "
             "| catheter peak ratio | against its neighbour level: Lame map, patch effect, catheter map | against "
             "the reference: Lame map, patch effect, catheter map |", "|---|---|---|---|---|---|---|---|---|---|"]
-    ref = ms.get(REFERENCE)
+    ref = ms.get(reference)
     for lv, m in ms.items():
         ep_level, mesh = LEVELS[lv]
         cmp = [(ms.get(NEIGHBOUR.get(lv)), f" ({NEIGHBOUR.get(lv)})"),
-               (ref if lv != REFERENCE else None, "")]
+               (ref if lv != reference else None, f" ({reference})")]
         cells = ["-" if o is None else f"{_rel(m['lame'], o['lame']):.2%}, {_rel(m['effect'], o['effect']):.1%}, "
                  f"{_rel(m['catheter'], o['catheter']):.2%}{name}" for o, name in cmp]
         rows.append(f"| {lv} | {ep_level} | {mesh['mesh_size']:g}, {mesh['mesh_size'] * mesh['aspect']:g} | {m['dofs']} "
                     f"| {m['solve_s']:.1f} | {m['peak_ratio']:.3f} | {m['gap_depth']:.4f} at {m['gap_z']:.1f} "
                     f"| {m['catheter_peak_ratio']:.3f} | {cells[0]} | {cells[1]} |")
-    twin = ""
-    if "around2" in ms and not _path("around2", "healthy").exists() and "ep" in ms and "around" in ms:
-        h_ep, h_ar = ms["ep"]["lame_healthy"], ms["around"]["lame_healthy"]
-        twin = (f"The healthy twin's own Lame map moves {_rel(h_ep, h_ar):.2%} from 1 to 0.5 cm around (ep -> around), "
-                f"{np.linalg.norm(h_ep - h_ar) / np.linalg.norm(ms['around']['effect']):.1%} of the norm of around's "
-                "patch effect: the size of what around2's effect carries for taking around's twin.")
     return f"""## `non_cellularized`'s patch reference (`benchmarks/non_cellularized_reference.py`)
 
 {(chr(10) * 2).join(__doc__.split(chr(10) + chr(10))[2:4]).strip()}
 
 {chr(10).join(rows)}
-
-{twin}
 """
 
 
@@ -240,7 +226,7 @@ def main(argv=None) -> None:
         return run(*a.variant)
     if a.only in (None, "run"):
         for lv in a.levels:
-            for r in RUNS_OF.get(lv, RUNS):
+            for r in RUNS:
                 if not _path(lv, r).exists():
                     subprocess.run([sys.executable, __file__, "--variant", lv, r], check=True)
     if a.only in (None, "report"):
