@@ -173,8 +173,9 @@ def store_reference(ms: dict, reference: str) -> None:
                                                       "peak_ratio": v["peak_ratio"] - m["peak_ratio"]}
                                                   for k, v in ms.items() if k != reference},
             "level": reference,
-            "not_refined": "the EP's layers through the wall (4, as the default's): the level ep-layers measures that "
-                           "lever on the default (docs/benchmarks/ep_window.md)",
+            "not_refined": ("" if reference == "fine" else "the mechanics' cells along z (0.125 cm: the level along "
+                            "measures that lever) and ") + "the EP's layers through the wall (4, as the default's: the "
+                           "level ep-layers measures that lever on the default), docs/benchmarks/ep_window.md",
             "levels": {k: {"ep": e, **mesh_k} for k, (e, mesh_k) in LEVELS.items()},
             #: the twin's configuration of the level 'default' (what a run of the scene at it states, through
             #: src/colontwin/coupling/window_front.json, written by benchmarks/patch_window.py --only report)
