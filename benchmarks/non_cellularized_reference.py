@@ -17,8 +17,9 @@ it; the section reads the axial wave. Levels, one lever at a time from the patch
   instead;
 * `fine`: both (0.0625 cm along z, 0.5 cm around, 0.56 M dofs, MUMPS' workspace +40 %): the reference, stored (while
   it has not run, `around`); `around` and `along` are its neighbours one lever coarser;
-* `ep-layers`: the default with the EP on 6 layers through the wall (ep_window.py's `h0.125-nr6`): the lever no
-  level here refines on the finer EP (an EP of 0.0625 cm on 6 layers needs its own hour of warm-up);
+* `ep-layers`, `ep-layers8`: the default with the EP on 6 and 8 layers through the wall (ep_window.py's
+  `h0.125-nr6`, `h0.125-nr8`; 4, 5 layers in the patch's 0.3 cm against 2): the lever no level here refines on the
+  finer EP (an EP of 0.0625 cm on 6 layers needs its own hour of warm-up);
 * `default-around`: the default with 0.5 cm cells around (the candidate default of the EP patch scenes).
 
 Readings: the Lame reading at the 36 sensors (the window's rings inside it, the section outside), the catheter (the
@@ -54,6 +55,7 @@ LEVELS = {"default": ("h0.125", {"mesh_size": 0.125, "aspect": 8.0, **HALF}),
           "fine": ("h0.0625", {"mesh_size": 0.0625, "aspect": 8.0, **HALF}),
           "along": ("h0.0625", {"mesh_size": 0.0625, "aspect": 16.0, **HALF}),
           "ep-layers": ("h0.125-nr6", {"mesh_size": 0.125, "aspect": 8.0, **HALF}),
+          "ep-layers8": ("h0.125-nr8", {"mesh_size": 0.125, "aspect": 8.0, **HALF}),
           "default-around": ("h0.125", {"mesh_size": 0.125, "aspect": 4.0, **HALF})}
 #: the levels stored as the reference, the first that ran (fine: refined in the EP, along z and around)
 REFERENCES = ("fine", "around")
@@ -62,7 +64,7 @@ REFERENCES = ("fine", "around")
 SOLVER_KW = {"fine": {"petsc_options": {"mat_mumps_icntl_14": 40}}}
 #: each level's neighbour: the next finer one; along and ep-layers: the level they refine by the lever the reference
 #: does not (the mechanics' cells along z, the EP's layers)
-NEIGHBOUR = {"default": "ep", "ep": "around", "around": "fine", "along": "fine", "ep-layers": "default",
+NEIGHBOUR = {"default": "ep", "ep": "around", "around": "fine", "along": "fine", "ep-layers": "ep-layers8",
              "default-around": "default"}
 RUNS = ("patch", "healthy")
 log = logging.getLogger("non_cellularized_reference")
