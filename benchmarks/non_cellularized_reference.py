@@ -179,10 +179,12 @@ def store_reference(ms: dict, reference: str) -> None:
                             "measures that lever) and ") + "the EP's layers through the wall (4, as the default's: the "
                            "level ep-layers measures that lever on the default), docs/benchmarks/ep_window.md",
             "levels": {k: {"ep": e, **mesh_k} for k, (e, mesh_k) in LEVELS.items()},
-            #: the twin's configuration of the level 'default' (what a run of the scene at it states, through
-            #: src/colontwin/coupling/window_front.json, written by benchmarks/patch_window.py --only report)
-            "default_window": {"window_cells": 6, "window_mesh_size": 0.125, "window_aspect": 8.0,
-                               "window_margin": MARGIN, "section_cells": 4, "cell": "tetrahedron", "window_mirror": True},
+            #: the twin's configuration of each level on the scenes' EP (h0.125): what a run of the scene at it
+            #: states (src/colontwin/coupling/window_front.json, written by benchmarks/patch_window.py --only report)
+            "twin_levels": {k: {"window_cells": mesh_k["n_r"], "window_mesh_size": mesh_k["mesh_size"],
+                                "window_aspect": mesh_k["aspect"], "window_margin": MARGIN, "section_cells": 4,
+                                "cell": mesh_k["cell"], "window_mirror": mesh_k["mirror"]}
+                            for k, (e, mesh_k) in LEVELS.items() if e == "h0.125" and k in ms and k != reference},
             "dofs": m["dofs"], "ep_nodes": m["ep_nodes"], "warm_solve_s": m["solve_s"], "rss_gb": m["rss_gb"],
             "machine": machine()}
     (out / "provenance.json").write_text(json.dumps(prov, indent=1) + "\n")
@@ -214,7 +216,33 @@ def report() -> str:
 {(chr(10) * 2).join(__doc__.split(chr(10) + chr(10))[2:4]).strip()}
 
 {chr(10).join(rows)}
+
+{READING}
 """
+
+
+READING = """**Reading.** (From the stored runs; the peak ratio is the Lame reading's over the patch, patch over healthy
+twin; the patch effect is the patch run's Lame map minus its twin's, relative L2 over 21 samples x 36 sensors.)
+
+* *The Lame map and the catheter converge; the patch's effect does not.* Against `fine` the default is 2.65 % off
+  in the Lame map and 0.73 % in the catheter map (within 5 %), but 17.5 % in the patch's effect on the Lame map
+  (peak ratio 0.848 against 0.901). The effect is a small difference of two maps, so each lever shows in it 5-10x.
+* *Self-convergence (issue 20's 2 %) is not shown.* `fine`'s two neighbours, one lever coarser each: 0.125 cm along
+  z (`around`) is 0.77 % / 5.6 % / 0.06 % off it (Lame map / effect / catheter), 1 cm around (`along`) 3.31 % / 22.3
+  % / 0.93 %. The cells around the tube are the largest mechanics lever for this patch, as they were not for the
+  stiff one (3.6 % of its effect, docs/benchmarks/patch_window.md): the non-cellularized patch does not contract, so
+  the active strain jumps at its edge around the tube, on the 1 cm cells. A level refined again around (0.25 cm
+  with 0.0625 cm along z, ~1 M dofs) is past MUMPS on 24 GB.
+* *The EP's layers through the wall are the larger lever, and the reference does not refine them.* On 6 EP layers
+  (4 in the patch's 0.3 cm against 2) the default's effect moves 35.5 % and its peak ratio from 0.848 to 1.027 (a
+  drop becomes a rise), the catheter map 4.9 %; the EP's u_s at the probes moves 8.9 % (ep_window's `h0.125-nr6`;
+  its cells, 0.125 against 0.0625 cm, 1.0 %). So the sign of non_cellularized's Lame effect over the patch is not
+  settled by any level here, and the twin's reading of it (patch_twin.md: peak ratio 0.95) carries this error.
+* *The front.* No level is within 5 % of the reference in the patch's effect: 0.5 cm cells around on the scenes' EP
+  (`default-around`, 0.27 M dofs, ~1.3-2.2x a solve) is 6.6 % off (Lame map 0.92 %, catheter 0.41 %), the default
+  17.5 %. The scene keeps its default (the mechanical patches' `layers6-half`); a run states the default's row
+  (`expected_error`: its own reference, and what that does not refine), or default-around's with `--set
+  mechanics.window_aspect=4`."""
 
 
 def main(argv=None) -> None:

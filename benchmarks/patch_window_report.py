@@ -162,22 +162,24 @@ def window_front(all_ms: dict) -> None:
 
 def _ep_patch_rows() -> list[dict]:
     """The EP patch scenes' rows: each stored reference of a scene outside SCENES (benchmarks/reference/<scene>_window,
-    e.g. benchmarks/non_cellularized_reference.py's) with the difference of its 'default' level from it."""
+    e.g. benchmarks/non_cellularized_reference.py's) with the differences from it of its levels on the scenes' EP
+    (``twin_levels``: each one's window parameters)."""
     rows = []
     for path in sorted((HERE / "reference").glob("*_window/provenance.json")):
         prov = json.loads(path.read_text())
-        default = prov.get("relative_l2_against_the_reference", {}).get("default")
-        if prov["scene"] in SCENES or default is None or "default_window" not in prov:
+        if prov["scene"] in SCENES:
             continue
-        rows.append({"scene": prov["scene"], "level": "default", **prov["default_window"],
-                     "lame_rel_l2": default["lame_map"], "catheter_rel_l2": default["catheter_map"],
-                     "patch_effect_rel_l2": default["patch_effect"], "p_centre_ratio_rel": None,
-                     "against": f"benchmarks/reference/{path.parent.name} ({prov['level']}: {prov['mechanics']}, the EP "
-                                f"{prov['ep']})",
-                     "covers": f"the scene's default (the window EP h0.125, the mechanics layers6-half) against its "
-                               f"reference over {prov['samples']}, one-way: the EP's and the mechanics' meshes; not H, "
-                               f"the EP's time step, the lumen's load or the start-up; the reference does not refine "
-                               f"{prov.get('not_refined')}"})
+        for level, window in prov.get("twin_levels", {}).items():
+            d = prov["relative_l2_against_the_reference"][level]
+            rows.append({"scene": prov["scene"], "level": level, **window, "lame_rel_l2": d["lame_map"],
+                         "catheter_rel_l2": d["catheter_map"], "patch_effect_rel_l2": d["patch_effect"],
+                         "p_centre_ratio_rel": None,
+                         "against": f"benchmarks/reference/{path.parent.name} ({prov['level']}: {prov['mechanics']}, "
+                                    f"the EP {prov['ep']})",
+                         "covers": f"the level {level} (the scene's window EP h0.125) against the reference over "
+                                   f"{prov['samples']}, one-way: the EP's and the mechanics' meshes; not H, the EP's "
+                                   f"time step, the lumen's load or the start-up; the reference does not refine "
+                                   f"{prov.get('not_refined')}"})
     return rows
 
 
