@@ -170,7 +170,12 @@ conduction velocity are the healthy one's (the axial EP); the Lame events' veloc
 reshapes the map near it. The EP patches (`non_cellularized`, `conductivity`, `conductivity_low`, `contractility`,
 `combined`) run on the window EP to the tube's distal end: the patch delays the wave over it and in its wake
 (docs/benchmarks/ep_window.md), which changes the Lame map along the whole distal tube (below), and the Lame gap near
-the patch of non_cellularized, combined and conductivity is the delayed contraction beside it. Their section reads the
+the patch of non_cellularized, combined and conductivity is the delayed contraction beside it. Their patch effects
+near the patch carry mesh errors larger than most of the effects: non_cellularized's reference
+(docs/benchmarks/ep_window.md, `benchmarks/non_cellularized_reference.py`) has its default 17.5 % off in the
+patch's effect on the Lame map (2.65 % in the map, 0.73 % in the catheter), and the window EP's 4 layers move that
+effect 35.5 % and its peak ratio from 0.85 to 1.03 on 6 layers; conductivity_low's map near the patch moves 31 %
+from 4 to 8 EP layers (docs/benchmarks/ep_patch_stress.md). Their section reads the
 ring mean of gamma of the window EP (docs/benchmarks/section_input.md); the rows `,u-mean` read gamma of its
 cross-section mean of u_s, the rule before, which left the wall past the mechanics' window 14 % off in gamma on
 non_cellularized's wake. `conductivity` (D^p = 0.1 D) at 60 s on the new rule: Lame peak ratio 1.056 (the same on the
