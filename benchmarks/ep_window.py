@@ -58,10 +58,10 @@ SCENE_LEVELS = {f"{sc}-h0.125": (sc, "h0.125") for sc in ("conductivity", "condu
 #: benchmarks/ep_patch_stress.py): through the wall, and along and around
 SCENE_LEVELS.update({f"conductivity_low-{lv}": ("conductivity_low", lv) for lv in ("h0.125-nr6", "h0.125-nr8", "h0.0625")})
 #: each level's comparisons: (other level, what the difference measures)
-COMPARE = {"h0.25": [("h0.0625", "mesh")], "h0.125": [("h0.0625", "mesh"), ("h0.125-nr6", "layers"),
+COMPARE = {"h0.25": [("h0.0625", "mesh")], "h0.125": [("h0.0625", "mesh"), ("h0.125-nr8", "layers"),
                                                       ("h0.125-m5", "margin"), ("h0.125-d10", "distal margin"),
                                                       ("h0.125-end", "distal end")],
-           "h0.125-end": [("h0.125-end-p5", "proximal margin")]}
+           "h0.125-nr6": [("h0.125-nr8", "layers")], "h0.125-end": [("h0.125-end-p5", "proximal margin")]}
 #: the front's rows (what a run states): the levels with the default 2.5 cm proximal margin; a level reaching the
 #: tube's distal end takes the mesh error of the level of its mesh (the probes lie in the same mesh over the patch)
 FRONT_LEVELS = ("h0.25", "h0.125", "h0.125-end", "h0.0625")

@@ -233,11 +233,13 @@ twin; the patch effect is the patch run's Lame map minus its twin's, relative L2
   stiff one (3.6 % of its effect, docs/benchmarks/patch_window.md): the non-cellularized patch does not contract, so
   the active strain jumps at its edge around the tube, on the 1 cm cells. A level refined again around (0.25 cm
   with 0.0625 cm along z, ~1 M dofs) is past MUMPS on 24 GB.
-* *The EP's layers through the wall are the larger lever, and the reference does not refine them.* On 6 EP layers
-  (4 in the patch's 0.3 cm against 2) the default's effect moves 35.5 % and its peak ratio from 0.848 to 1.027 (a
-  drop becomes a rise), the catheter map 4.9 %; the EP's u_s at the probes moves 8.9 % (ep_window's `h0.125-nr6`;
-  its cells, 0.125 against 0.0625 cm, 1.0 %). So the sign of non_cellularized's Lame effect over the patch is not
-  settled by any level here, and the twin's reading of it (patch_twin.md: peak ratio 0.95) carries this error.
+* *The EP's layers through the wall are the larger lever, and the reference does not refine them.* On 4, 6 and 8 EP
+  layers (2, 4 and 5 in the patch's 0.3 cm) the default's peak ratio is 0.848, 1.027 and 1.049 (a drop becomes a
+  rise), its effect moves 35.5 % from 4 to 6 layers and 19.2 % from 6 to 8, the catheter map 4.9 % and 2.7 %. The EP's
+  u_s at the probes moves 13.4 % from 4 to 8 layers and 5.2 % from 6 to 8, and the wave's delay at mid-rim over the
+  patch centre is 2.76, 1.98 and 1.64 s (ep_window.md; its cells, 0.125 against 0.0625 cm: 1.0 %). Not converged at
+  8 layers: the sign of non_cellularized's Lame effect over the patch is not settled by any level here, and the
+  twin's reading of it (patch_twin.md: peak ratio 0.95) carries this error.
 * *The front.* No level is within 5 % of the reference in the patch's effect: 0.5 cm cells around on the scenes' EP
   (`default-around`, 0.27 M dofs, ~1.3-2.2x a solve) is 6.6 % off (Lame map 0.92 %, catheter 0.41 %), the default
   17.5 %. The scene keeps its default (the mechanical patches' `layers6-half`); a run states the default's row
