@@ -172,7 +172,7 @@ def test_a_window_ep_run_states_the_window_ep_front():
     # the default window EP reaches the tube's distal end: its row, whose remaining cut is the proximal margin
     assert e["level"] == "h0.125-end" and e["reaches_end"] and "not the EP's dt" in e["covers"]
     assert 0 < e["proximal_margin_rel_l2"] < e["mesh_rel_l2"] == rows["h0.125"]["mesh_rel_l2"]
-    # and its mesh's layers through the wall (4 against 8), the larger lever of the two (measured 13.4 % against 8 layers, 1.0 %)
+    # and its mesh's layers through the wall (4 against 8), the larger lever (measured: 13.4 %, the cells 1.0 %)
     assert e["layers_rel_l2"] == rows["h0.125"]["layers_rel_l2"] > 5 * e["mesh_rel_l2"]
     short = expected_error({**plan.configuration, "ep_window_distal": 0.0}, "non_cellularized")["ep_window"]
     assert short["level"] == "h0.125" and short["distal_end_rel_l2"] > 5 * short["mesh_rel_l2"]  # the cut-off wake
