@@ -37,7 +37,6 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 OUT = HERE / "ep_patch_stress_outputs"
 SCENES = ("conductivity", "conductivity_low")
-WARMUP, DT = 550.0, 0.1  # s: benchmarks/ep_window.py's warm-up and EP step
 MARGIN = 2.5
 PERIOD, PEAK = np.arange(555.0, 565.01, 0.5), np.arange(561.0, 564.51, 0.5)  # sample times (s of EP time)
 #: aspect 2: matfree's Krylov solve diverges from rest; MUMPS with its workspace at its estimate + 40 %
@@ -61,10 +60,9 @@ def run(level: str, scene_name: str) -> None:
     """One scene's EP through one mechanics level: benchmarks/ep_patch_stress_outputs/<level>-<scene>.npz."""
     import dolfinx_solver  # noqa: F401
 
-    from ep_window import LEVELS as EP_LEVELS
+    from ep_window import window_ep
 
     from colontwin import scenes
-    from colontwin.ep.window import WindowEP
     from colontwin.manometry import sensor_z
     from colontwin.mechanics.window import SectionWindow
     from colontwin.sampling import sampler_for
@@ -74,11 +72,9 @@ def run(level: str, scene_name: str) -> None:
     scene = scenes.load(scene_name, {"mechanics": {"solver": solver.pop("solver")}})
     assert all(scenes.load(s).mechanics_params() == scenes.load(SCENES[0]).mechanics_params() for s in SCENES)
     patch = scene.patch_spec()
-    window = (patch.center_z - patch.r_max - MARGIN, patch.center_z + patch.r_max + MARGIN)
-    h, n_r, margin = EP_LEVELS[lv["ep"]]
-    assert margin == MARGIN
+    ep, window = window_ep(scene, lv["ep"])
+    assert window == (patch.center_z - patch.r_max - MARGIN, patch.center_z + patch.r_max + MARGIN)  # the mechanics'
     z_s = sensor_z(50.0)
-    ep = WindowEP({**scene.ep.values, "dt": DT}, patch, window=window, mesh_size=h, n_r=n_r, mirror=True, warmup=WARMUP)
     sw = SectionWindow(scene.mechanics_params(), patch, window=window, sensor_z=z_s, aspect=lv["aspect"], **MESH,
                        **solver)
     rings = sw.sensors.window

@@ -88,20 +88,31 @@ def probes(patch, r_i: float) -> tuple[np.ndarray, np.ndarray]:
     return z, np.moveaxis(pts, 2, -1)
 
 
+def window_ep(sc, level: str):
+    """Scene ``sc``'s window EP on ``level`` (LEVELS: its mesh size, layers and margins) after its WARMUP at DT (the
+    cached state when one exists): (WindowEP, its window (z_a, z_b) in cm)."""
+    from colontwin.ep.window import WindowEP
+
+    h, n_r, margin = LEVELS[level]
+    m_p, m_d = (margin, margin) if np.isscalar(margin) else margin
+    patch = sc.patch_spec()
+    window = (patch.center_z - patch.r_max - m_p, patch.center_z + patch.r_max + m_d)
+    ep = WindowEP({**sc.ep.values, "dt": DT}, patch, window=window, mesh_size=h, n_r=n_r, mirror=True, warmup=WARMUP)
+    return ep, window
+
+
 def run(level: str) -> None:
     import dolfinx_solver  # noqa: F401
 
     from colontwin import scenes
-    from colontwin.ep.window import WindowEP
 
     scene, base = SCENE_LEVELS.get(level, (SCENE, level))
-    h, n_r, margin = LEVELS[base]
-    m_p, m_d = (margin, margin) if np.isscalar(margin) else margin
+    margin = LEVELS[base][2]
+    m_d = margin if np.isscalar(margin) else margin[1]
     sc = scenes.load(scene)
     patch = sc.patch_spec()
-    window = (patch.center_z - patch.r_max - m_p, patch.center_z + patch.r_max + m_d)
     t0 = time.perf_counter()
-    ep = WindowEP({**sc.ep.values, "dt": DT}, patch, window=window, mesh_size=h, n_r=n_r, mirror=True, warmup=WARMUP)
+    ep, _ = window_ep(sc, base)
     build = time.perf_counter() - t0
     z, pts = probes(patch, 2.5)
     sampler = ep.sampler(pts.reshape(-1, 3))

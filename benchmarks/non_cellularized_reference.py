@@ -45,7 +45,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 OUT = HERE / "ep_window_outputs"
 SCENE = "non_cellularized"
-SAMPLES, EVERY, WARMUP, DT, MARGIN = 21, 0.5, 550.0, 0.1, 2.5
+SAMPLES, EVERY, MARGIN = 21, 0.5, 2.5
 STATIONS = 100  # the lumen stations r_inner is recorded at (patch_window.py's)
 HALF = {"n_r": 6, "cell": "tetrahedron", "mirror": True}
 #: level -> (EP level of benchmarks/ep_window.py, the mechanics' window mesh)
@@ -78,10 +78,9 @@ def run(level: str, which: str) -> None:
     """One level's run (``which``: 'patch' or 'healthy') of 21 samples: ``_path(level, which)``."""
     import dolfinx_solver  # noqa: F401
 
-    from ep_window import LEVELS as EP_LEVELS
+    from ep_window import window_ep
 
     from colontwin import scenes
-    from colontwin.ep.window import WindowEP
     from colontwin.lumen.grid import cell_centres
     from colontwin.manometry import sensor_z
     from colontwin.mechanics.window import SectionWindow
@@ -89,11 +88,10 @@ def run(level: str, which: str) -> None:
     solver = {"mechanics": {"solver": "matfree"}}  # the patch scenes' solver
     scene = scenes.load(SCENE, solver)
     patch = scene.patch_spec()
-    window = (patch.center_z - patch.r_max - MARGIN, patch.center_z + patch.r_max + MARGIN)
     ep_level, mesh = LEVELS[level]
-    h, n_r, margin = EP_LEVELS[ep_level]
-    assert margin == MARGIN
-    ep = WindowEP({**scene.ep.values, "dt": DT}, patch, window=window, mesh_size=h, n_r=n_r, mirror=True, warmup=WARMUP)
+    ep, window = window_ep(scene, ep_level)
+    assert window == (patch.center_z - patch.r_max - MARGIN, patch.center_z + patch.r_max + MARGIN)  # the mechanics'
+
     mech = scene if which == "patch" else scenes.load(SCENE, {**solver, "patch": {"patch_enabled": False}})
     z_s, z_l = sensor_z(50.0), cell_centres(50.0, STATIONS)
     sw = SectionWindow(mech.mechanics_params(), patch, window=window, sensor_z=np.concatenate([z_s, z_l]), **mesh,
@@ -152,6 +150,7 @@ def metrics(level: str) -> dict | None:
 def store_reference(ms: dict, reference: str) -> None:
     """benchmarks/reference/non_cellularized_window/: the reference level as read, with provenance and the
     differences of each other level from it."""
+    from ep_window import DT, WARMUP
     from report import machine
 
     m = ms[reference]
@@ -163,7 +162,8 @@ def store_reference(ms: dict, reference: str) -> None:
                    fmt="%.6g")
     ep_level, mesh = LEVELS[reference]
     prov = {"scene": SCENE, "command": "python benchmarks/non_cellularized_reference.py",
-            "ep": f"benchmarks/ep_window.py's level {ep_level} (550 s warm-up, dt = {DT} s, the half window, margin {MARGIN} cm)",
+            "ep": f"benchmarks/ep_window.py's level {ep_level} ({WARMUP:g} s warm-up, dt = {DT} s, the half window, "
+                  f"margin {MARGIN} cm)",
             "mechanics": mesh, "solver": "matfree", "window_margin_cm": MARGIN,
             "samples": f"{SAMPLES} quasi-static samples {EVERY} s apart from the warm-up's end (t in s from it)",
             "healthy_twin": "the same mesh, patch_enabled = false, the axial wave everywhere",
@@ -241,10 +241,10 @@ twin; the patch effect is the patch run's Lame map minus its twin's, relative L2
   8 layers: the sign of non_cellularized's Lame effect over the patch is not settled by any level here, and the
   twin's reading of it (patch_twin.md: peak ratio 0.95) carries this error.
 * *The front.* No level is within 5 % of the reference in the patch's effect: 0.5 cm cells around on the scenes' EP
-  (`default-around`, 0.27 M dofs, ~1.3-2.2x a solve) is 6.6 % off (Lame map 0.92 %, catheter 0.41 %), the default
-  17.5 %. The scene keeps its default (the mechanical patches' `layers6-half`); a run states the default's row
-  (`expected_error`: its own reference, and what that does not refine), or default-around's with `--set
-  mechanics.window_aspect=4`."""
+  (`default-around`, 0.27 M dofs; 2.2x a solve, measured side by side in ep_patch_stress.md) is 6.6 % off (Lame
+  map 0.92 %, catheter 0.41 %), the default 17.5 %. The scene keeps its default (the mechanical patches'
+  `layers6-half`); a run states the default's row (`expected_error`: its own reference, and what that does not
+  refine), or default-around's with `--set mechanics.window_aspect=4`."""
 
 
 def main(argv=None) -> None:
